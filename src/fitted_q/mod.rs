@@ -1,0 +1,1 @@
+//! Fitted-Q / approximate policy iteration with a reservoir critic (issue 4).

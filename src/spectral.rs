@@ -1,0 +1,1 @@
+//! STUB — spectral radius (issue 2).
