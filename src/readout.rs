@@ -89,6 +89,7 @@ impl NormalEquations {
 }
 
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Readout {}
 
 impl Readout {

@@ -59,6 +59,7 @@ impl ReservoirConfig {
 }
 
 #[derive(Debug, Clone)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Reservoir {}
 
 impl Reservoir {

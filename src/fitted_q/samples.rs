@@ -1,0 +1,394 @@
+//! Training samples: h-step return targets (paper eq. 4) and the sliding window of
+//! labelled samples the readout is refitted on.
+
+use crate::{NormalEquations, Result, Status};
+
+/// How the rewards past an episode's end are extended when an h-step return reaches
+/// beyond it.
+///
+/// ```
+/// use resq::RewardExtension;
+/// assert_eq!(RewardExtension::Zero.value(-1.0), 0.0);
+/// assert_eq!(RewardExtension::RepeatLast.value(-1.0), -1.0);
+/// assert_eq!(RewardExtension::Constant(-5.0).value(-1.0), -5.0);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum RewardExtension {
+    /// Reward 0 for ever (an absorbing goal state).
+    Zero,
+    /// The episode's last reward for ever (an absorbing failure state that keeps costing).
+    RepeatLast,
+    /// A fixed reward for ever.
+    Constant(f64),
+}
+
+impl RewardExtension {
+    /// The reward that extends an episode whose last reward was `last`.
+    ///
+    /// ```
+    /// assert_eq!(resq::RewardExtension::RepeatLast.value(0.5), 0.5);
+    /// ```
+    pub fn value(self, last: f64) -> f64 {
+        match self {
+            RewardExtension::Zero => 0.0,
+            RewardExtension::RepeatLast => last,
+            RewardExtension::Constant(r) => r,
+        }
+    }
+}
+
+/// The rule that extends rewards past an episode's end, per way of ending
+/// (DESIGN.md §3 step 7).
+///
+/// The default is the paper's reading: after success the goal is absorbing with reward 0;
+/// after a failure (crash) or a truncation (time-out) the step reward goes on for ever. That
+/// makes crashing early worse than reaching the goal slowly.
+///
+/// ```
+/// use resq::{AbsorbingReward, RewardExtension, Status};
+/// let rule = AbsorbingReward::default();
+/// assert_eq!(rule.for_status(Status::Terminated { success: true }), RewardExtension::Zero);
+/// assert_eq!(rule.for_status(Status::Truncated), RewardExtension::RepeatLast);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct AbsorbingReward {
+    /// After `Terminated { success: true }`.
+    pub success: RewardExtension,
+    /// After `Terminated { success: false }`.
+    pub failure: RewardExtension,
+    /// After `Truncated`.
+    pub truncation: RewardExtension,
+}
+
+impl Default for AbsorbingReward {
+    fn default() -> Self {
+        AbsorbingReward {
+            success: RewardExtension::Zero,
+            failure: RewardExtension::RepeatLast,
+            truncation: RewardExtension::RepeatLast,
+        }
+    }
+}
+
+impl AbsorbingReward {
+    /// The extension that applies to an episode that ended with `status`
+    /// (`Running` — an episode cut off by the caller — is treated as a truncation).
+    ///
+    /// ```
+    /// use resq::{AbsorbingReward, RewardExtension, Status};
+    /// let rule = AbsorbingReward::default();
+    /// assert_eq!(rule.for_status(Status::Terminated { success: false }), RewardExtension::RepeatLast);
+    /// ```
+    pub fn for_status(&self, status: Status) -> RewardExtension {
+        match status {
+            Status::Terminated { success: true } => self.success,
+            Status::Terminated { success: false } => self.failure,
+            Status::Truncated | Status::Running => self.truncation,
+        }
+    }
+}
+
+/// Writes the h-step return of every step of an episode into `out`:
+/// `out[k] = Σ_{j=0..=h} γ^j r_{k+j}` (paper eq. 4), where rewards at and past the end are
+/// `extension.value(last reward)`.
+///
+/// Cost O(len · h) — episodes are short; the loop is simple on purpose.
+///
+/// # Panics
+///
+/// If `out.len() != rewards.len()`.
+///
+/// ```
+/// use resq::{fitted_q::h_step_returns, RewardExtension};
+/// let mut out = [0.0; 3];
+/// // Three steps of −1, then a crash: the −1 goes on for ever.
+/// h_step_returns(&[-1.0, -1.0, -1.0], RewardExtension::RepeatLast, 4, 1.0, &mut out);
+/// assert_eq!(out, [-5.0, -5.0, -5.0]);
+/// // The same rewards ending at the goal (absorbing reward 0).
+/// h_step_returns(&[-1.0, -1.0, 0.0], RewardExtension::Zero, 4, 1.0, &mut out);
+/// assert_eq!(out, [-2.0, -1.0, 0.0]);
+/// ```
+pub fn h_step_returns(
+    rewards: &[f64],
+    extension: RewardExtension,
+    horizon: usize,
+    discount: f64,
+    out: &mut [f64],
+) {
+    assert_eq!(rewards.len(), out.len(), "one return per reward");
+    let Some(&last) = rewards.last() else { return };
+    let beyond = extension.value(last);
+    for (k, target) in out.iter_mut().enumerate() {
+        let mut sum = 0.0;
+        let mut weight = 1.0;
+        for j in 0..=horizon {
+            sum += weight * rewards.get(k + j).copied().unwrap_or(beyond);
+            weight *= discount;
+        }
+        *target = sum;
+    }
+}
+
+/// The samples of the episode in progress: every reward, and the states of the decisions
+/// that are training samples, waiting for their targets until the episode ends.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct EpisodeBuffer {
+    rewards: Vec<f64>,
+    /// States (f32, `units` per row) of the sample decisions.
+    states: Vec<f32>,
+    /// Index within the episode of each sample decision.
+    steps: Vec<usize>,
+    /// Global decision index of each sample decision.
+    decisions: Vec<u64>,
+    targets: Vec<f64>,
+}
+
+impl EpisodeBuffer {
+    pub(crate) fn clear(&mut self) {
+        self.rewards.clear();
+        self.states.clear();
+        self.steps.clear();
+        self.decisions.clear();
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.rewards.len()
+    }
+
+    pub(crate) fn samples(&self) -> usize {
+        self.steps.len()
+    }
+
+    pub(crate) fn push_reward(&mut self, reward: f64) {
+        self.rewards.push(reward);
+    }
+
+    /// Marks the decision whose reward is about to be pushed as a sample with `state`.
+    pub(crate) fn push_sample(&mut self, state: &[f64], decision: u64) {
+        self.steps.push(self.rewards.len());
+        self.decisions.push(decision);
+        self.states.extend(state.iter().map(|&v| v as f32));
+    }
+
+    /// Labels the samples with their h-step returns and moves them into `window`.
+    pub(crate) fn finish_into(
+        &mut self,
+        window: &mut SampleWindow,
+        extension: RewardExtension,
+        horizon: usize,
+        discount: f64,
+    ) {
+        self.targets.resize(self.rewards.len(), 0.0);
+        h_step_returns(
+            &self.rewards,
+            extension,
+            horizon,
+            discount,
+            &mut self.targets,
+        );
+        let units = window.units;
+        for (i, (&step, &decision)) in self.steps.iter().zip(&self.decisions).enumerate() {
+            let state = &self.states[i * units..(i + 1) * units];
+            window.push(state, self.targets[step], decision);
+        }
+        self.clear();
+    }
+}
+
+/// Labelled samples of the last `window` decisions, in decision order, and the part of
+/// them already folded into a [`NormalEquations`] accumulator.
+///
+/// Storage is a `Vec` with a moving front (evicted rows are dropped by compaction once
+/// they are half of it), so every batch handed to the accumulator is one contiguous slice
+/// and memory stays below twice the window.
+#[derive(Debug, Clone)]
+pub(crate) struct SampleWindow {
+    units: usize,
+    states: Vec<f32>,
+    targets: Vec<f64>,
+    decisions: Vec<u64>,
+    /// First live row.
+    head: usize,
+    /// Rows `head..accumulated` are in the accumulator; the rest are pending.
+    accumulated: usize,
+}
+
+impl SampleWindow {
+    pub(crate) fn new(units: usize) -> Self {
+        SampleWindow {
+            units,
+            states: Vec::new(),
+            targets: Vec::new(),
+            decisions: Vec::new(),
+            head: 0,
+            accumulated: 0,
+        }
+    }
+
+    /// Live samples (accumulated and pending).
+    pub(crate) fn len(&self) -> usize {
+        self.targets.len() - self.head
+    }
+
+    pub(crate) fn pending(&self) -> usize {
+        self.targets.len() - self.accumulated
+    }
+
+    fn push(&mut self, state: &[f32], target: f64, decision: u64) {
+        self.states.extend_from_slice(state);
+        self.targets.push(target);
+        self.decisions.push(decision);
+    }
+
+    /// The pending rows: (states, targets), contiguous.
+    pub(crate) fn pending_rows(&self) -> (&[f32], &[f64]) {
+        let a = self.accumulated;
+        (&self.states[a * self.units..], &self.targets[a..])
+    }
+
+    /// Brings `acc` up to date for a refit at decision `now`: samples of decisions older
+    /// than the window are removed (or just dropped if they were never added), pending ones
+    /// added.
+    pub(crate) fn sync(&mut self, acc: &mut NormalEquations, now: u64, window: u64) -> Result<()> {
+        let oldest_kept = now.saturating_sub(window);
+        let live = &self.decisions[self.head..];
+        let expired = live.partition_point(|&d| d < oldest_kept);
+        let expired_added = expired.min(self.accumulated - self.head);
+        if expired_added > 0 {
+            let rows = self.head..self.head + expired_added;
+            acc.remove_batch(
+                &self.states[rows.start * self.units..rows.end * self.units],
+                &self.targets[rows],
+            )?;
+        }
+        self.head += expired;
+        self.accumulated = self.accumulated.max(self.head);
+        if self.pending() > 0 {
+            let (states, targets) = self.pending_rows();
+            acc.add_batch(states, targets)?;
+            self.accumulated = self.targets.len();
+        }
+        self.compact();
+        Ok(())
+    }
+
+    /// Rebuilds `acc` from the live samples alone (bounds any rounding drift of the
+    /// add/remove stream).
+    pub(crate) fn rebuild(&mut self, acc: &mut NormalEquations) -> Result<()> {
+        acc.clear();
+        if self.len() > 0 {
+            acc.add_batch(
+                &self.states[self.head * self.units..],
+                &self.targets[self.head..],
+            )?;
+        }
+        self.accumulated = self.targets.len();
+        Ok(())
+    }
+
+    fn compact(&mut self) {
+        if self.head > 0 && self.head * 2 >= self.targets.len() {
+            self.states.drain(..self.head * self.units);
+            self.targets.drain(..self.head);
+            self.decisions.drain(..self.head);
+            self.accumulated -= self.head;
+            self.head = 0;
+        }
+    }
+
+    /// Decision index of the oldest live sample.
+    #[cfg(test)]
+    pub(crate) fn oldest(&self) -> Option<u64> {
+        self.decisions.get(self.head).copied()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn returns(rewards: &[f64], ext: RewardExtension, h: usize, gamma: f64) -> Vec<f64> {
+        let mut out = vec![0.0; rewards.len()];
+        h_step_returns(rewards, ext, h, gamma, &mut out);
+        out
+    }
+
+    #[test]
+    fn success_episode_with_horizon_longer_than_episode() {
+        // −1, −1, −1, then the goal step (reward 0); absorbing 0 after.
+        let y = returns(&[-1.0, -1.0, -1.0, 0.0], RewardExtension::Zero, 40, 1.0);
+        assert_eq!(y, vec![-3.0, -2.0, -1.0, 0.0]);
+    }
+
+    #[test]
+    fn crash_episode_extends_the_step_reward_to_the_horizon() {
+        // Four steps of −1 ending in a crash, h = 5 (six terms per return).
+        let y = returns(&[-1.0; 4], RewardExtension::RepeatLast, 5, 1.0);
+        assert_eq!(y, vec![-6.0; 4]);
+    }
+
+    #[test]
+    fn horizon_shorter_than_episode_only_sees_h_plus_one_rewards() {
+        let r = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let y = returns(&r, RewardExtension::Zero, 2, 1.0);
+        assert_eq!(y, vec![6.0, 9.0, 12.0, 15.0, 11.0, 6.0]);
+    }
+
+    #[test]
+    fn discount_weights_each_later_reward_by_gamma() {
+        // r = [1, 0, 2], truncation extends with the last reward (2), h = 3, γ = 0.5:
+        // y0 = 1 + 0.5·0 + 0.25·2 + 0.125·2 = 1.75
+        // y1 = 0 + 0.5·2 + 0.25·2 + 0.125·2 = 1.75
+        // y2 = 2 + 1 + 0.5 + 0.25 = 3.75
+        let y = returns(&[1.0, 0.0, 2.0], RewardExtension::RepeatLast, 3, 0.5);
+        assert_eq!(y, vec![1.75, 1.75, 3.75]);
+    }
+
+    #[test]
+    fn horizon_zero_is_the_immediate_reward() {
+        let y = returns(&[-1.0, 0.5], RewardExtension::Constant(9.0), 0, 1.0);
+        assert_eq!(y, vec![-1.0, 0.5]);
+    }
+
+    #[test]
+    fn extension_follows_the_way_the_episode_ended() {
+        let rule = AbsorbingReward {
+            success: RewardExtension::Constant(1.0),
+            failure: RewardExtension::Constant(2.0),
+            truncation: RewardExtension::Constant(3.0),
+        };
+        assert_eq!(
+            rule.for_status(Status::Terminated { success: true }),
+            RewardExtension::Constant(1.0)
+        );
+        assert_eq!(
+            rule.for_status(Status::Terminated { success: false }),
+            RewardExtension::Constant(2.0)
+        );
+        assert_eq!(
+            rule.for_status(Status::Truncated),
+            RewardExtension::Constant(3.0)
+        );
+    }
+
+    #[test]
+    fn episode_buffer_labels_only_its_samples() {
+        let mut ep = EpisodeBuffer::default();
+        let mut window = SampleWindow::new(2);
+        ep.push_reward(-1.0); // forced, not a sample
+        ep.push_sample(&[0.5, -0.5], 1);
+        ep.push_reward(-1.0);
+        ep.push_reward(-1.0); // exploratory, not a sample
+        ep.push_sample(&[0.25, 0.75], 3);
+        ep.push_reward(0.0);
+        ep.finish_into(&mut window, RewardExtension::Zero, 10, 1.0);
+        assert_eq!(window.len(), 2);
+        assert_eq!(window.targets, vec![-2.0, 0.0]);
+        assert_eq!(window.states, vec![0.5, -0.5, 0.25, 0.75]);
+        assert_eq!(window.decisions, vec![1, 3]);
+        assert_eq!(ep.len(), 0);
+        assert_eq!(ep.samples(), 0);
+    }
+}
