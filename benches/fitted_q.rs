@@ -1,1 +1,102 @@
-fn main() {}
+//! FittedQ hot paths: one decision of the paper agent (n = 400, 3 actions) against one
+//! reservoir step, and one sliding-window refit of the paper's window.
+
+use std::convert::Infallible;
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use rand::Rng;
+use resq::{Environment, EpsilonSchedule, FittedQ, FittedQConfig, Status, Step};
+
+/// An environment that costs nothing: the paper's 9 observations, constant, never ending
+/// before 60 decisions. Isolates the agent's own cost per decision.
+struct NullEnv {
+    t: usize,
+}
+
+impl Environment for NullEnv {
+    type Error = Infallible;
+    fn observation_dim(&self) -> usize {
+        9
+    }
+    fn num_actions(&self) -> usize {
+        3
+    }
+    fn reset(&mut self, _rng: &mut dyn Rng, obs: &mut [f64]) -> Result<(), Infallible> {
+        self.t = 0;
+        obs.fill(0.5);
+        Ok(())
+    }
+    fn step(
+        &mut self,
+        action: usize,
+        _rng: &mut dyn Rng,
+        obs: &mut [f64],
+    ) -> Result<Step, Infallible> {
+        self.t += 1;
+        obs.fill(0.25 + 0.25 * action as f64);
+        let status = if self.t >= 60 {
+            Status::Truncated
+        } else {
+            Status::Running
+        };
+        Ok(Step {
+            reward: -1.0,
+            status,
+        })
+    }
+}
+
+fn paper_agent(epsilon: f64, retrain_every: u64) -> (FittedQ, NullEnv) {
+    let env = NullEnv { t: 0 };
+    let config = FittedQConfig {
+        epsilon: EpsilonSchedule::constant(epsilon).unwrap(),
+        retrain_every,
+        ..FittedQConfig::paper()
+    };
+    (FittedQ::new(config, &env).unwrap(), env)
+}
+
+fn decision(c: &mut Criterion) {
+    let mut group = c.benchmark_group("decision");
+    // A fitted readout so that greedy scoring is real work; no automatic refits after.
+    let (mut agent, mut env) = paper_agent(0.0, u64::MAX);
+    agent.run(&mut env, 3_000, &mut ()).unwrap();
+    let _ = agent.refit(&mut ()).unwrap();
+    group.bench_function("greedy_3_actions/n400", |b| {
+        b.iter(|| black_box(agent.step(&mut env, &mut ()).unwrap()))
+    });
+    let reservoir = agent.reservoir().clone();
+    let mut state = reservoir.zero_state();
+    let input = [0.5, 0.1, 0.9, 0.3, 0.7, 0.2, 0.4, 0.6, 0.0, 1.0];
+    group.bench_function("reservoir_step/n400", |b| {
+        b.iter(|| reservoir.step(&mut state, black_box(&input)).unwrap())
+    });
+    group.finish();
+}
+
+fn refit(c: &mut Criterion) {
+    let mut group = c.benchmark_group("refit");
+    group.sample_size(20);
+    // Fill the paper's 50 000-decision window (ε = 0: every non-final decision a sample).
+    let (mut agent, mut env) = paper_agent(0.0, u64::MAX);
+    agent.run(&mut env, 51_500, &mut ()).unwrap();
+    let _ = agent.refit(&mut ()).unwrap();
+    group.bench_function("paper_window/add1500_remove1500_solve/n400", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                agent.run(&mut env, 1_500, &mut ()).unwrap();
+                let started = Instant::now();
+                let _ = black_box(agent.refit(&mut ()).unwrap());
+                total += started.elapsed();
+            }
+            total
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, decision, refit);
+criterion_main!(benches);

@@ -128,7 +128,9 @@ pub struct State {
 
 impl State {
     pub fn zeros(units: usize) -> Self {
-        State { x: vec![0.0; units] }
+        State {
+            x: vec![0.0; units],
+        }
     }
     pub fn as_slice(&self) -> &[f64] {
         &self.x

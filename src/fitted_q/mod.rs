@@ -23,8 +23,8 @@ use std::time::Instant;
 use rand::{Rng, RngExt, SeedableRng};
 
 pub use observe::{
-    DecisionKind, DecisionReport, EpisodeReport, EpsilonChange, Observer, RefitReport,
-    RunSummary, StopReason, Timings,
+    DecisionKind, DecisionReport, EpisodeReport, EpsilonChange, Observer, RefitReport, RunSummary,
+    StopReason, Timings,
 };
 pub use samples::{AbsorbingReward, RewardExtension, h_step_returns};
 pub use schedule::EpsilonSchedule;
@@ -377,7 +377,9 @@ impl<'a> Policy<'a> {
             (usize::MAX, DecisionKind::Greedy)
         };
         let chosen = if kind == DecisionKind::Greedy {
-            scratch.alternatives.resize(scratch.allowed.len() * width, 0.0);
+            scratch
+                .alternatives
+                .resize(scratch.allowed.len() * width, 0.0);
             for (i, &a) in scratch.allowed.iter().enumerate() {
                 self.actions
                     .write(a, &mut scratch.alternatives[i * width..(i + 1) * width]);
@@ -532,7 +534,11 @@ impl Evaluation {
     /// assert!(e.success_rate().is_nan());
     /// ```
     pub fn success_rate(&self) -> f64 {
-        let wins = self.episodes.iter().filter(|e| e.status.is_success()).count();
+        let wins = self
+            .episodes
+            .iter()
+            .filter(|e| e.status.is_success())
+            .count();
         wins as f64 / self.episodes.len() as f64
     }
 
@@ -951,8 +957,13 @@ impl FittedQ {
             readout: &self.readout,
             actions: &self.config.actions,
         };
-        let (action, kind) =
-            policy.decide(&mut self.state, mask, epsilon, &mut self.rng, &mut self.scratch)?;
+        let (action, kind) = policy.decide(
+            &mut self.state,
+            mask,
+            epsilon,
+            &mut self.rng,
+            &mut self.scratch,
+        )?;
         let step = env
             .step(action, &mut self.env_rng, self.scratch.observation_mut())
             .map_err(env_error)?;

@@ -297,12 +297,6 @@ impl SampleWindow {
             self.head = 0;
         }
     }
-
-    /// Decision index of the oldest live sample.
-    #[cfg(test)]
-    pub(crate) fn oldest(&self) -> Option<u64> {
-        self.decisions.get(self.head).copied()
-    }
 }
 
 #[cfg(test)]

@@ -103,7 +103,9 @@ impl EpsilonSchedule {
     /// ```
     pub fn paper() -> Self {
         let values = vec![0.9, 0.8, 0.6, 0.5, 0.4, 0.3, 0.1, 0.01];
-        let switches = [40, 140, 190, 220, 240, 260, 310, 330].map(|k| k * 1000).to_vec();
+        let switches = [40, 140, 190, 220, 240, 260, 310, 330]
+            .map(|k| k * 1000)
+            .to_vec();
         Self::new(values, switches).expect("the paper's schedule is valid")
     }
 
@@ -168,23 +170,39 @@ mod tests {
     fn invalid_schedules_are_rejected_with_their_reason() {
         assert!(matches!(
             EpsilonSchedule::new(vec![], vec![]),
-            Err(Error::InvalidParameter { name: "epsilon.values", .. })
+            Err(Error::InvalidParameter {
+                name: "epsilon.values",
+                ..
+            })
         ));
         assert!(matches!(
             EpsilonSchedule::new(vec![0.1, 0.2], vec![5]),
-            Err(Error::DimensionMismatch { expected: 2, found: 1, .. })
+            Err(Error::DimensionMismatch {
+                expected: 2,
+                found: 1,
+                ..
+            })
         ));
         assert!(matches!(
             EpsilonSchedule::new(vec![0.1, -0.2], vec![5, 6]),
-            Err(Error::InvalidParameter { name: "epsilon.values", .. })
+            Err(Error::InvalidParameter {
+                name: "epsilon.values",
+                ..
+            })
         ));
         assert!(matches!(
             EpsilonSchedule::new(vec![0.1, f64::NAN], vec![5, 6]),
-            Err(Error::InvalidParameter { name: "epsilon.values", .. })
+            Err(Error::InvalidParameter {
+                name: "epsilon.values",
+                ..
+            })
         ));
         assert!(matches!(
             EpsilonSchedule::new(vec![0.1, 0.2], vec![6, 6]),
-            Err(Error::InvalidParameter { name: "epsilon.switches", .. })
+            Err(Error::InvalidParameter {
+                name: "epsilon.switches",
+                ..
+            })
         ));
     }
 }

@@ -1,0 +1,323 @@
+//! FittedQ behaviour: determinism, observers, errors, which decisions become samples and
+//! when they leave the window.
+
+mod common;
+
+use std::ops::ControlFlow;
+
+use common::{CuedTMaze, FixedLength};
+use resq::{
+    DecisionKind, DecisionReport, EpisodeReport, EpsilonSchedule, Error, FittedQ, FittedQConfig,
+    Observer, RefitReport, ReservoirConfig, StopReason,
+};
+
+fn small_config(inputs: usize) -> FittedQConfig {
+    FittedQConfig {
+        reservoir: ReservoirConfig {
+            units: 40,
+            inputs,
+            ..ReservoirConfig::paper()
+        },
+        epsilon: EpsilonSchedule::constant(0.3).unwrap(),
+        horizon: 8,
+        retrain_every: 100,
+        window: 1_000,
+        seed: 11,
+        ..FittedQConfig::paper()
+    }
+}
+
+#[test]
+fn same_seed_same_run_bit_for_bit() {
+    let run = || {
+        let mut env = CuedTMaze::new(4);
+        let mut agent = FittedQ::new(small_config(4), &env).unwrap();
+        let mut summary = agent.run(&mut env, 3_000, &mut ()).unwrap();
+        summary.timings = Default::default();
+        (summary, agent.readout().clone())
+    };
+    let (a, ra) = run();
+    let (b, rb) = run();
+    assert_eq!(a, b);
+    let bits = |r: &resq::Readout| {
+        r.weights()
+            .iter()
+            .chain(r.intercept())
+            .map(|w| w.to_bits())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&ra), bits(&rb));
+    assert!(
+        ra.weights().iter().any(|&w| w != 0.0),
+        "the readout was fitted"
+    );
+
+    let mut env = CuedTMaze::new(4);
+    let mut other = FittedQ::new(
+        FittedQConfig {
+            seed: 12,
+            ..small_config(4)
+        },
+        &env,
+    )
+    .unwrap();
+    let mut c = other.run(&mut env, 3_000, &mut ()).unwrap();
+    c.timings = Default::default();
+    assert_ne!(a, c, "a different seed gives a different run");
+}
+
+#[derive(Default)]
+struct Recorder {
+    decisions: Vec<DecisionReport>,
+    episodes: Vec<EpisodeReport>,
+    refits: Vec<RefitReport>,
+    stop_after_episodes: Option<usize>,
+}
+
+impl Observer for Recorder {
+    fn decision(&mut self, r: &DecisionReport) -> ControlFlow<()> {
+        self.decisions.push(*r);
+        ControlFlow::Continue(())
+    }
+    fn episode_ended(&mut self, r: &EpisodeReport) -> ControlFlow<()> {
+        self.episodes.push(*r);
+        match self.stop_after_episodes {
+            Some(n) if self.episodes.len() >= n => ControlFlow::Break(()),
+            _ => ControlFlow::Continue(()),
+        }
+    }
+    fn refit_done(&mut self, r: &RefitReport) -> ControlFlow<()> {
+        self.refits.push(*r);
+        ControlFlow::Continue(())
+    }
+}
+
+#[test]
+fn observer_break_stops_the_run_cleanly_and_it_can_go_on() {
+    let mut env = CuedTMaze::new(4);
+    let mut agent = FittedQ::new(small_config(4), &env).unwrap();
+    let mut rec = Recorder {
+        stop_after_episodes: Some(3),
+        ..Default::default()
+    };
+    let s = agent.run(&mut env, 10_000, &mut rec).unwrap();
+    assert_eq!(s.stop, StopReason::Observer);
+    assert_eq!(s.episodes, 3);
+    let lengths: usize = rec.episodes.iter().map(|e| e.length).sum();
+    assert_eq!(s.decisions as usize, lengths);
+    assert_eq!(agent.decisions(), s.decisions);
+    // Episode reports are consistent with the decision reports.
+    assert_eq!(
+        rec.episodes[1].start_decision as usize,
+        rec.episodes[0].length
+    );
+    let again = agent.run(&mut env, 50, &mut ()).unwrap();
+    assert_eq!(again.stop, StopReason::Completed);
+    assert_eq!(again.decisions, 50);
+}
+
+#[test]
+fn environment_errors_propagate_and_abandon_only_the_episode() {
+    let mut env = FixedLength::new(5);
+    env.fail_at = Some(7);
+    let mut agent = FittedQ::new(small_config(3), &env).unwrap();
+    let err = agent.run(&mut env, 100, &mut ()).unwrap_err();
+    match &err {
+        Error::Environment(source) => assert_eq!(source.to_string(), "sensor fault at step 7"),
+        other => panic!("expected an environment error, got {other:?}"),
+    }
+    assert_eq!(agent.decisions(), 7, "the failed decision is not counted");
+    assert_eq!(
+        agent
+            .state()
+            .as_slice()
+            .iter()
+            .filter(|&&x| x != 0.0)
+            .count(),
+        0,
+        "state reset"
+    );
+    // The agent goes on with a fresh episode.
+    let s = agent.run(&mut env, 10, &mut ()).unwrap();
+    assert_eq!(s.decisions, 10);
+    assert_eq!(s.episodes, 2);
+}
+
+#[test]
+fn forced_steps_never_become_samples() {
+    let mut env = FixedLength::new(5);
+    env.forced = true;
+    let config = FittedQConfig {
+        epsilon: EpsilonSchedule::constant(0.0).unwrap(),
+        ..small_config(3)
+    };
+    let mut agent = FittedQ::new(config, &env).unwrap();
+    let s = agent.run(&mut env, 500, &mut ()).unwrap();
+    assert_eq!(s.forced, 500);
+    assert_eq!(agent.window_samples(), 0);
+    assert!(
+        agent.readout().weights().iter().all(|&w| w == 0.0),
+        "never refitted"
+    );
+}
+
+#[test]
+fn exploratory_decisions_are_samples_only_when_configured() {
+    let always_explore = EpsilonSchedule::constant(1.0).unwrap();
+    let mut env = FixedLength::new(5);
+    let config = FittedQConfig {
+        epsilon: always_explore.clone(),
+        window: 100_000,
+        ..small_config(3)
+    };
+    let mut agent = FittedQ::new(config.clone(), &env).unwrap();
+    let s = agent.run(&mut env, 500, &mut ()).unwrap();
+    assert_eq!(s.exploratory, 500);
+    assert_eq!(agent.window_samples(), 0);
+
+    let mut agent = FittedQ::new(
+        FittedQConfig {
+            learn_from_exploration: true,
+            ..config
+        },
+        &env,
+    )
+    .unwrap();
+    agent.run(&mut env, 500, &mut ()).unwrap();
+    assert_eq!(
+        agent.window_samples(),
+        500,
+        "100 finished episodes of 5 samples"
+    );
+}
+
+#[test]
+fn samples_leave_the_window_at_the_right_decision() {
+    // ε = 0: every decision of a 5-decision episode is a sample; episodes end at decisions
+    // 5, 10, 15, 20, and the refit at 20 keeps the samples of decisions ≥ 20 − window.
+    for (window, expected) in [(12, 12), (7, 7), (20, 20), (100, 20), (1, 1)] {
+        let mut env = FixedLength::new(5);
+        let config = FittedQConfig {
+            epsilon: EpsilonSchedule::constant(0.0).unwrap(),
+            retrain_every: 20,
+            window,
+            ..small_config(3)
+        };
+        let mut agent = FittedQ::new(config, &env).unwrap();
+        let mut rec = Recorder::default();
+        agent.run(&mut env, 20, &mut rec).unwrap();
+        assert_eq!(agent.window_samples(), expected, "window {window}");
+        assert_eq!(rec.refits.len(), 1);
+        assert_eq!(rec.refits[0].samples, expected);
+        assert_eq!(rec.refits[0].added, 20);
+        assert_eq!(
+            rec.refits[0].removed,
+            20 - expected,
+            "expired before they were ever fitted"
+        );
+    }
+    // A second refit removes what the first one had added.
+    let mut env = FixedLength::new(5);
+    let config = FittedQConfig {
+        epsilon: EpsilonSchedule::constant(0.0).unwrap(),
+        retrain_every: 20,
+        window: 15,
+        ..small_config(3)
+    };
+    let mut agent = FittedQ::new(config, &env).unwrap();
+    let mut rec = Recorder::default();
+    agent.run(&mut env, 40, &mut rec).unwrap();
+    assert_eq!(rec.refits[1].samples, 15);
+    assert_eq!(rec.refits[1].added, 20);
+    // At 40 the window starts at decision 25: the 15 fitted samples of decisions 5..20
+    // and the 5 new ones of decisions 20..25 fall out.
+    assert_eq!(rec.refits[1].removed, 20);
+}
+
+#[test]
+fn greedy_decisions_score_through_the_readout_and_ties_are_random() {
+    // Before the first refit every action scores 0: greedy choices are uniform ties.
+    let mut env = FixedLength::new(1000);
+    let config = FittedQConfig {
+        epsilon: EpsilonSchedule::constant(0.0).unwrap(),
+        retrain_every: 100_000,
+        ..small_config(3)
+    };
+    let mut agent = FittedQ::new(config, &env).unwrap();
+    let mut rec = Recorder::default();
+    agent.run(&mut env, 900, &mut rec).unwrap();
+    assert!(rec.decisions.iter().all(|d| d.kind == DecisionKind::Greedy));
+    let mut counts = [0usize; 3];
+    for d in &rec.decisions {
+        counts[d.action] += 1;
+    }
+    for c in counts {
+        assert!((250..=350).contains(&c), "uniform ties: {counts:?}");
+    }
+}
+
+#[test]
+fn mismatched_environment_is_rejected() {
+    let env = CuedTMaze::new(4);
+    let err = FittedQ::new(small_config(5), &env).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            Error::DimensionMismatch {
+                expected: 4,
+                found: 5,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    let config = FittedQConfig {
+        actions: resq::ActionEncoding::Scalar(vec![-1.0, 1.0]),
+        ..small_config(4)
+    };
+    let err = FittedQ::new(config, &env).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            Error::DimensionMismatch {
+                expected: 3,
+                found: 2,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn trained_agent_round_trips_through_json_and_rejects_tampering() {
+    let mut env = CuedTMaze::new(4);
+    let mut agent = FittedQ::new(small_config(4), &env).unwrap();
+    agent.run(&mut env, 2_000, &mut ()).unwrap();
+    let trained = agent.trained();
+    let json = serde_json::to_string(&trained).unwrap();
+    let loaded: resq::TrainedAgent = serde_json::from_str(&json).unwrap();
+    let a = trained
+        .policy()
+        .evaluate(&mut env, 20, &mut resq::seeded_rng(5))
+        .unwrap();
+    let b = loaded
+        .policy()
+        .evaluate(&mut env, 20, &mut resq::seeded_rng(5))
+        .unwrap();
+    assert_eq!(a, b);
+
+    let mut value: serde_json::Value = serde_json::from_str(&json).unwrap();
+    value["config"]["horizon"] = serde_json::json!(3);
+    value["config"]["discount"] = serde_json::json!(2.0);
+    assert!(
+        serde_json::from_value::<resq::TrainedAgent>(value).is_err(),
+        "invalid discount"
+    );
+    let mut value: serde_json::Value = serde_json::from_str(&json).unwrap();
+    value["config"]["reservoir"]["units"] = serde_json::json!(41);
+    assert!(
+        serde_json::from_value::<resq::TrainedAgent>(value).is_err(),
+        "config and reservoir disagree"
+    );
+}
