@@ -1,1 +1,313 @@
-fn main() {}
+//! The paper's experiment end to end: an e-puck learns, by fitted-Q iteration with a
+//! reservoir critic, to pass an obstacle on the side a brief cue named seconds earlier;
+//! a memoryless critic (W = 0) cannot.
+//!
+//! ```text
+//! cargo run --release --example tmaze_epuck            # the paper: 2 conditions × 10 runs × 330 000 decisions
+//! cargo run --release --example tmaze_epuck -- --quick # a short run, seconds
+//! cargo run --release --example tmaze_epuck -- --help
+//! ```
+//!
+//! Writes `goals.csv`, `episodes.csv`, `summary.json`, `fig5.svg`,
+//! `fig6_trajectories.svg` and `fig6_pca.svg` into `--out` (default `target/tmaze_epuck`).
+
+mod arena;
+mod epuck;
+mod experiment;
+mod output;
+mod plots;
+mod task;
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+
+use epuck::SensorLayout;
+use experiment::{Condition, RunResult, RunSpec};
+use task::TaskConfig;
+
+/// Reproduces Antonelo & Schrauwen, "Learning navigation attractors for mobile robots
+/// with reinforcement learning and reservoir computing": the cued e-puck T-maze, ESN vs
+/// memoryless critic. Defaults are the paper's settings.
+#[derive(Debug, Clone, Parser)]
+#[command(version, about, long_about = None)]
+struct Cli {
+    /// Independent runs per condition (seeds --seed, --seed + 1, …) [default: 10, --quick: 2]
+    #[arg(long)]
+    runs: Option<usize>,
+    /// Decisions per run; the paper's ε schedule is stretched to fit [default: 330000, --quick: 30000]
+    #[arg(long)]
+    decisions: Option<u64>,
+    /// Conditions to run, comma-separated: esn (ρ = 0.9), memoryless (W = 0), feedforward (W = 0, α = 1)
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "esn,memoryless")]
+    conditions: Vec<Condition>,
+    /// Seed of run 0; run r uses seed + r (same seed across conditions)
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads (runs go in parallel; results do not depend on it) [default: all cores]
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Output directory
+    #[arg(long, default_value = "target/tmaze_epuck")]
+    out: PathBuf,
+    /// A short run that finishes in seconds: 2 runs × 30 000 decisions, 40 evaluation episodes
+    #[arg(long)]
+    quick: bool,
+    /// Distance sensor layout: the standard e-puck ring or a frontal fan
+    #[arg(long, value_enum, default_value_t = Sensors::Epuck)]
+    sensors: Sensors,
+    /// Reaching the goal on the wrong side: ignore it (the paper) or end the episode as a failure
+    #[arg(long, value_enum, default_value_t = WrongSide::Ignore)]
+    wrong_side: WrongSide,
+    /// Turn off sensor noise and wheel slip
+    #[arg(long)]
+    noise_free: bool,
+    /// Greedy evaluation episodes per agent after training (half per cue) [default: 200, --quick: 40]
+    #[arg(long)]
+    eval_episodes: Option<usize>,
+    /// Ridge λ of the readout (the paper: plain least squares; 1e-4 keeps early refits well posed)
+    #[arg(long)]
+    ridge: Option<f64>,
+    /// Horizon h of the h-step return
+    #[arg(long, default_value_t = 40)]
+    horizon: usize,
+    /// Decisions between refits
+    #[arg(long, default_value_t = 1_500)]
+    retrain_every: u64,
+    /// Sliding window of decisions whose samples each refit uses
+    #[arg(long, default_value_t = 50_000)]
+    window: u64,
+    /// Also write every trained agent as JSON (agents/CONDITION_RUN.json)
+    #[arg(long)]
+    save_agents: bool,
+    /// No progress bar
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Sensors {
+    /// Standard e-puck directions
+    Epuck,
+    /// Frontal fan (±11.25°, ±33.75°, ±56.25°, ±78.75°)
+    Fan,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum WrongSide {
+    /// No reward, no end (the paper)
+    Ignore,
+    /// Terminal failure
+    Fail,
+}
+
+/// The resolved settings of one invocation.
+#[derive(Debug, Clone)]
+struct Plan {
+    runs: usize,
+    decisions: u64,
+    eval_episodes: usize,
+    specs: Vec<RunSpec>,
+    task: TaskConfig,
+}
+
+fn plan(cli: &Cli) -> Result<Plan, String> {
+    let runs = cli.runs.unwrap_or(if cli.quick { 2 } else { 10 });
+    let decisions = cli.decisions.unwrap_or(if cli.quick { 30_000 } else { 330_000 });
+    let eval_episodes = cli.eval_episodes.unwrap_or(if cli.quick { 40 } else { 200 });
+    if runs == 0 {
+        return Err("--runs must be at least 1".into());
+    }
+    if decisions < 2 * experiment::BIN {
+        return Err(format!("--decisions must be at least {}", 2 * experiment::BIN));
+    }
+    if eval_episodes < 2 {
+        return Err("--eval-episodes must be at least 2 (one per cue)".into());
+    }
+    if cli.conditions.is_empty() {
+        return Err("--conditions needs at least one condition".into());
+    }
+    let mut task = TaskConfig::default();
+    task.sensors.layout = match cli.sensors {
+        Sensors::Epuck => SensorLayout::EPuck,
+        Sensors::Fan => SensorLayout::FrontalFan,
+    };
+    task.wrong_side_terminal = cli.wrong_side == WrongSide::Fail;
+    if cli.noise_free {
+        task.sensors.noise_std = 0.0;
+        task.robot.slip = 0.0;
+    }
+    task.validate().map_err(|e| e.to_string())?;
+    let mut conditions = cli.conditions.clone();
+    conditions.dedup();
+    let mut specs = Vec::new();
+    for &condition in &conditions {
+        for run in 0..runs {
+            let mut agent = experiment::agent_config(decisions, cli.seed + run as u64);
+            agent.reservoir = condition.reservoir(&agent.reservoir);
+            agent.horizon = cli.horizon;
+            agent.retrain_every = cli.retrain_every;
+            agent.window = cli.window;
+            if let Some(lambda) = cli.ridge {
+                agent.ridge.lambda = lambda;
+            }
+            agent.validate().map_err(|e| format!("agent settings: {e}"))?;
+            specs.push(RunSpec { condition, run, agent, task: task.clone(), decisions, eval_episodes, record_figures: run == 0 });
+        }
+    }
+    Ok(Plan { runs, decisions, eval_episodes, specs, task })
+}
+
+fn progress_bar(total: u64, visible: bool) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(Some(total), if visible { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {human_pos}/{human_len} decisions  {per_sec}  ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar
+}
+
+/// Runs every spec on `threads` workers; results come back in spec order.
+fn run_all(specs: &[RunSpec], threads: usize, bar: &ProgressBar) -> Result<Vec<RunResult>, String> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
+    let progress = |n: u64| bar.inc(n);
+    pool.install(|| {
+        specs
+            .par_iter()
+            .map(|spec| experiment::run(spec, &progress).map_err(|e| format!("{} run {}: {e}", spec.condition.name(), spec.run)))
+            .collect()
+    })
+}
+
+fn write_outputs(out: &Path, plan: &Plan, cli: &Cli, results: &[RunResult], wall: f64) -> Result<Vec<output::ConditionStats>, Box<dyn std::error::Error>> {
+    std::fs::create_dir_all(out)?;
+    let mut conditions: Vec<Condition> = Vec::new();
+    for s in &plan.specs {
+        if !conditions.contains(&s.condition) {
+            conditions.push(s.condition);
+        }
+    }
+    output::write_goals(&out.join("goals.csv"), results)?;
+    output::write_episodes(&out.join("episodes.csv"), results)?;
+    let stats = output::condition_stats(&conditions, results);
+    let settings = serde_json::json!({
+        "seed": cli.seed,
+        "eval_episodes": plan.eval_episodes,
+        "sensors": format!("{:?}", cli.sensors).to_lowercase(),
+        "wrong_side": format!("{:?}", cli.wrong_side).to_lowercase(),
+        "noise_free": cli.noise_free,
+        "horizon": cli.horizon,
+        "retrain_every": cli.retrain_every,
+        "window": cli.window,
+        "ridge_lambda": plan.specs[0].agent.ridge.lambda,
+        "epsilon_switches": plan.specs[0].agent.epsilon.switches(),
+        "threads": cli.threads,
+    });
+    output::write_summary(&out.join("summary.json"), plan.decisions, plan.runs, wall, settings, &stats)?;
+    plots::fig5(&out.join("fig5.svg"), &conditions, results)?;
+    plots::fig6_trajectories(&out.join("fig6_trajectories.svg"), &plan.task.arena, &conditions, results, plan.decisions)?;
+    let pca_source = results.iter().find(|r| r.condition == Condition::Esn && r.states.is_some()).or_else(|| results.iter().find(|r| r.states.is_some()));
+    if let Some(r) = pca_source {
+        plots::fig6_pca(&out.join("fig6_pca.svg"), r.condition, r.states.as_ref().expect("checked"))?;
+    }
+    if cli.save_agents {
+        let dir = out.join("agents");
+        std::fs::create_dir_all(&dir)?;
+        for r in results {
+            std::fs::write(dir.join(format!("{}_{}.json", r.condition.name(), r.run)), serde_json::to_string(&r.trained)?)?;
+        }
+    }
+    Ok(stats)
+}
+
+fn execute(cli: &Cli) -> Result<String, String> {
+    let plan = plan(cli)?;
+    faer::set_global_parallelism(faer::Par::Seq);
+    let threads = cli.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if threads == 0 {
+        return Err("--threads must be at least 1".into());
+    }
+    let total: u64 = plan.specs.iter().map(|s| s.decisions).sum();
+    let bar = progress_bar(total, !cli.quiet && std::io::stderr().is_terminal());
+    let started = Instant::now();
+    let results = run_all(&plan.specs, threads, &bar)?;
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    let stats = write_outputs(&cli.out, &plan, cli, &results, wall).map_err(|e| format!("writing {}: {e}", cli.out.display()))?;
+    Ok(output::table(&stats, wall))
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match execute(&cli) {
+        Ok(table) => {
+            println!("{table}");
+            println!("outputs in {}", cli.out.display());
+            ExitCode::SUCCESS
+        }
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quick_run_writes_every_output() {
+        let out = std::env::temp_dir().join(format!("resq_tmaze_quick_{}", std::process::id()));
+        let cli = Cli::parse_from(["tmaze_epuck", "--quick", "--quiet", "--decisions", "12000", "--threads", "2", "--out", out.to_str().unwrap()]);
+        let table = execute(&cli).expect("quick run");
+        assert!(table.contains("esn") && table.contains("memoryless"));
+        for file in ["goals.csv", "episodes.csv", "summary.json", "fig5.svg", "fig6_trajectories.svg", "fig6_pca.svg"] {
+            let len = std::fs::metadata(out.join(file)).unwrap_or_else(|e| panic!("{file}: {e}")).len();
+            assert!(len > 100, "{file} has {len} bytes");
+        }
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(summary["decisions"], 12_000);
+        assert_eq!(summary["runs"], 2);
+        for condition in ["esn", "memoryless"] {
+            for side in ["left", "right"] {
+                let g = summary["conditions"][condition]["greedy_success"][side].as_f64().unwrap();
+                assert!((0.0..=1.0).contains(&g), "{condition} {side}: {g}");
+                assert!(summary["conditions"][condition]["final_goals_per_2000"][side]["mean"].is_f64());
+            }
+        }
+        let episodes = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+        assert!(episodes.lines().count() > 100);
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let run = |threads: &str| {
+            let out = std::env::temp_dir().join(format!("resq_tmaze_threads_{threads}_{}", std::process::id()));
+            let cli = Cli::parse_from(["tmaze_epuck", "--quick", "--quiet", "--decisions", "4000", "--runs", "2", "--conditions", "esn", "--threads", threads, "--out", out.to_str().unwrap()]);
+            let plan = plan(&cli).unwrap();
+            let bar = progress_bar(1, false);
+            let results = run_all(&plan.specs, threads.parse().unwrap(), &bar).unwrap();
+            results.iter().map(|r| (r.goals.clone(), r.greedy_success, r.episodes.len())).collect::<Vec<_>>()
+        };
+        assert_eq!(run("1"), run("2"));
+    }
+
+    #[test]
+    fn bad_arguments_are_errors_not_panics() {
+        for args in [vec!["--runs", "0"], vec!["--decisions", "10"], vec!["--eval-episodes", "1"], vec!["--horizon", "5", "--ridge", "-1"], vec!["--threads", "0"]] {
+            let mut full = vec!["tmaze_epuck", "--quiet"];
+            full.extend(args.iter());
+            let cli = Cli::parse_from(&full);
+            assert!(execute(&cli).is_err(), "{args:?} should be rejected");
+        }
+        assert!(Cli::try_parse_from(["tmaze_epuck", "--conditions", "bogus"]).is_err());
+    }
+}

@@ -1,0 +1,199 @@
+//! The paper's figures as SVG: Fig. 5 (goals per 2 000 decisions), Fig. 6(a) (robot
+//! paths at stages of learning) and Fig. 6(b/c) (principal components of reservoir
+//! states).
+
+use std::path::Path;
+
+use faer::Mat;
+use plotters::prelude::*;
+
+use crate::arena::{Arena, Rect, Side};
+use crate::experiment::{BIN, Condition, RunResult, STAGES, StateTrace};
+use crate::output::mean_std;
+
+type PlotResult = Result<(), Box<dyn std::error::Error>>;
+
+const LEFT_COLOUR: RGBColor = RGBColor(20, 20, 20);
+const RIGHT_COLOUR: RGBColor = RGBColor(30, 90, 220);
+
+fn cue_colour(side: Side) -> RGBColor {
+    match side {
+        Side::Left => LEFT_COLOUR,
+        Side::Right => RIGHT_COLOUR,
+    }
+}
+
+/// Fig. 5: mean ± std over runs of goals per bin, left and right cue, one panel per
+/// condition.
+pub fn fig5(path: &Path, conditions: &[Condition], results: &[RunResult]) -> PlotResult {
+    let height = 320 * conditions.len() as u32;
+    let root = SVGBackend::new(path, (900, height)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let panels = root.split_evenly((conditions.len(), 1));
+    let y_max = results.iter().flat_map(|r| r.goals.iter().flat_map(|g| g.iter())).copied().max().unwrap_or(1).max(1);
+    for (i, (panel, &condition)) in panels.iter().zip(conditions).enumerate() {
+        let runs: Vec<&RunResult> = results.iter().filter(|r| r.condition == condition).collect();
+        let bins = runs.iter().map(|r| r.goals.len()).min().unwrap_or(0);
+        let x_max = bins as f64 * BIN as f64;
+        let letter = (b'a' + i as u8) as char;
+        let mut chart = ChartBuilder::on(panel)
+            .caption(format!("({letter}) {} — goals per {BIN} decisions, mean ± std over {} runs", condition.name(), runs.len()), ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(48)
+            .build_cartesian_2d(0.0..x_max.max(1.0), 0.0..(y_max as f64 * 1.1))?;
+        chart.configure_mesh().x_desc("decisions").y_desc("goals").light_line_style(WHITE.mix(0.0)).draw()?;
+        for (cue, side) in [(0usize, Side::Left), (1, Side::Right)] {
+            let colour = cue_colour(side);
+            let stats: Vec<(f64, f64, f64)> = (0..bins)
+                .map(|b| {
+                    let v: Vec<f64> = runs.iter().map(|r| f64::from(r.goals[b][cue])).collect();
+                    let (m, s) = mean_std(&v);
+                    ((b as f64 + 0.5) * BIN as f64, m, s)
+                })
+                .collect();
+            let band: Vec<(f64, f64)> = stats
+                .iter()
+                .map(|&(x, m, s)| (x, m + s))
+                .chain(stats.iter().rev().map(|&(x, m, s)| (x, (m - s).max(0.0))))
+                .collect();
+            chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.18).filled())))?;
+            let label = match side {
+                Side::Left => "left cue",
+                Side::Right => "right cue",
+            };
+            chart
+                .draw_series(LineSeries::new(stats.iter().map(|&(x, m, _)| (x, m)), colour.stroke_width(2)))?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+        }
+        chart.configure_series_labels().position(SeriesLabelPosition::UpperLeft).background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+fn draw_rect<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>,
+    r: &Rect,
+    style: ShapeStyle,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart.draw_series(std::iter::once(Rectangle::new([(r.x_min, r.y_min), (r.x_max, r.y_max)], style)))?;
+    Ok(())
+}
+
+/// Fig. 6(a): robot paths in the arena at stages of learning (columns), one row per
+/// condition, coloured by cue.
+pub fn fig6_trajectories(path: &Path, arena: &Arena, conditions: &[Condition], results: &[RunResult], decisions: u64) -> PlotResult {
+    let rows = conditions.len();
+    let root = SVGBackend::new(path, (260 * STAGES.len() as u32, 330 * rows as u32)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let panels = root.split_evenly((rows, STAGES.len()));
+    let a = arena.interior;
+    for (row, &condition) in conditions.iter().enumerate() {
+        let Some(result) = results.iter().find(|r| r.condition == condition && !r.trajectories.is_empty()) else { continue };
+        for (stage, fraction) in STAGES.iter().enumerate() {
+            let panel = &panels[row * STAGES.len() + stage];
+            let mut chart = ChartBuilder::on(panel)
+                .caption(format!("{} run {} from decision {}", condition.name(), result.run, (fraction * decisions as f64) as u64), ("sans-serif", 13))
+                .margin(6)
+                .build_cartesian_2d(a.x_min - 2.0..a.x_max + 2.0, a.y_min - 2.0..a.y_max + 2.0)?;
+            draw_rect(&mut chart, &a, BLACK.stroke_width(2))?;
+            draw_rect(&mut chart, &arena.obstacle, BLACK.mix(0.6).filled())?;
+            draw_rect(&mut chart, &arena.goal, RGBColor(120, 200, 230).mix(0.35).filled())?;
+            draw_rect(&mut chart, &arena.start, BLACK.stroke_width(1))?;
+            for t in result.trajectories.iter().filter(|t| t.stage == stage) {
+                let colour = cue_colour(t.cue);
+                chart.draw_series(LineSeries::new(t.path.iter().map(|p| (p.x, p.y)), colour.stroke_width(1)))?;
+                if let Some(end) = t.path.last() {
+                    chart.draw_series(std::iter::once(Circle::new((end.x, end.y), 3, colour.filled())))?;
+                }
+            }
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// The first three principal components of the rows of `trace.states` (through faer's
+/// symmetric eigendecomposition of the covariance), one `[pc1, pc2, pc3]` per row, and the
+/// fraction of variance each explains.
+pub fn principal_components(trace: &StateTrace) -> (Vec<[f64; 3]>, [f64; 3]) {
+    let n = trace.units;
+    let rows = trace.states.len() / n;
+    let mean: Vec<f64> = (0..n).map(|j| (0..rows).map(|i| trace.states[i * n + j]).sum::<f64>() / rows as f64).collect();
+    let x = Mat::<f64>::from_fn(rows, n, |i, j| trace.states[i * n + j] - mean[j]);
+    let cov = x.transpose() * &x;
+    let eig = cov.self_adjoint_eigen(faer::Side::Lower).expect("symmetric eigendecomposition");
+    let (u, s) = (eig.U(), eig.S());
+    let total: f64 = (0..n).map(|k| s[k].max(0.0)).sum();
+    let top = [n - 1, n - 2, n - 3];
+    let explained = top.map(|k| s[k].max(0.0) / total);
+    let pcs = (0..rows).map(|i| top.map(|k| (0..n).map(|j| x[(i, j)] * u[(j, k)]).sum())).collect();
+    (pcs, explained)
+}
+
+/// Fig. 6(b/c): PC1–3 over time and the robot's x, y (left), and the 3-D state space
+/// (right), coloured by cue.
+pub fn fig6_pca(path: &Path, condition: Condition, trace: &StateTrace) -> PlotResult {
+    let (pcs, explained) = principal_components(trace);
+    let root = SVGBackend::new(path, (1200, 640)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (left, right) = root.split_horizontally(640);
+    let rows = left.split_evenly((4, 1));
+    let t_max = pcs.len() as f64;
+    for (k, panel) in rows.iter().enumerate() {
+        let values: Vec<f64> = if k < 3 { pcs.iter().map(|p| p[k]).collect() } else { trace.positions.iter().flat_map(|&(x, y)| [x, y]).collect() };
+        let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let pad = (hi - lo).max(1e-9) * 0.05;
+        let caption = if k < 3 { format!("PC{} ({:.1} % of variance)", k + 1, 100.0 * explained[k]) } else { "robot x (solid), y (dashed), cm".to_string() };
+        let mut chart = ChartBuilder::on(panel)
+            .caption(caption, ("sans-serif", 13))
+            .margin(4)
+            .y_label_area_size(44)
+            .x_label_area_size(if k == 3 { 26 } else { 8 })
+            .build_cartesian_2d(0.0..t_max, lo - pad..hi + pad)?;
+        chart.configure_mesh().disable_mesh().y_labels(3).x_labels(if k == 3 { 6 } else { 0 }).draw()?;
+        for (e, &start) in trace.episode_starts.iter().enumerate() {
+            let end = trace.episode_starts.get(e + 1).copied().unwrap_or(pcs.len());
+            if start >= end {
+                continue;
+            }
+            let colour = cue_colour(trace.cues[start]);
+            if k < 3 {
+                chart.draw_series(LineSeries::new((start..end).map(|i| (i as f64, pcs[i][k])), colour.stroke_width(2)))?;
+            } else {
+                chart.draw_series(LineSeries::new((start..end).map(|i| (i as f64, trace.positions[i].0)), colour.stroke_width(2)))?;
+                chart.draw_series(LineSeries::new((start..end).map(|i| (i as f64, trace.positions[i].1)), colour.mix(0.5).stroke_width(1)))?;
+            }
+            chart.draw_series(std::iter::once(PathElement::new(vec![(start as f64, lo - pad), (start as f64, hi + pad)], RGBColor(230, 190, 0).stroke_width(1))))?;
+        }
+    }
+    let range = |k: usize| {
+        let lo = pcs.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min);
+        let hi = pcs.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max);
+        lo..hi.max(lo + 1e-9)
+    };
+    let mut chart = ChartBuilder::on(&right)
+        .caption(format!("{}: reservoir states, PC1–PC3 (black: left cue, blue: right cue)", condition.name()), ("sans-serif", 14))
+        .margin(16)
+        .build_cartesian_3d(range(0), range(1), range(2))?;
+    chart.with_projection(|mut p| {
+        p.yaw = 0.6;
+        p.pitch = 0.35;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    chart.configure_axes().draw()?;
+    for (e, &start) in trace.episode_starts.iter().enumerate() {
+        let end = trace.episode_starts.get(e + 1).copied().unwrap_or(pcs.len());
+        if start >= end {
+            continue;
+        }
+        let colour = cue_colour(trace.cues[start]);
+        chart.draw_series(LineSeries::new((start..end).map(|i| (pcs[i][0], pcs[i][1], pcs[i][2])), colour.stroke_width(2)))?;
+    }
+    root.present()?;
+    Ok(())
+}
