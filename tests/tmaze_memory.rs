@@ -1,5 +1,7 @@
 //! The memory test of issue 4: a discrete cued T-maze that a reservoir critic solves and
-//! a memoryless one (W = 0) cannot.
+//! a memoryless one (W = 0) cannot. With W = 0 the history term (1 − α)x is the same for
+//! every candidate action, so the greedy choice depends only on the current observation,
+//! which is identical at the junction for both cues.
 
 mod common;
 
@@ -29,6 +31,11 @@ fn config(spectral_radius: f64, seed: u64) -> FittedQConfig {
         retrain_every: 500,
         window: 6_000,
         seed,
+        // The junction is a single binary choice: with greedy-only samples (the paper's
+        // rule) a turn the greedy policy never takes is never sampled, and about one seed
+        // in five locks into the same turn for both cues. Learning from exploratory
+        // decisions too gives every (cue, turn) pair samples.
+        learn_from_exploration: true,
         ..FittedQConfig::paper()
     }
 }
@@ -51,7 +58,7 @@ fn train_and_evaluate(spectral_radius: f64, seed: u64) -> (f64, f64) {
 
 #[test]
 fn reservoir_critic_remembers_the_cue_and_memoryless_does_not() {
-    let seeds = 0..3;
+    let seeds = 0..4;
     let esn: Vec<_> = seeds.clone().map(|s| train_and_evaluate(0.9, s)).collect();
     let memoryless: Vec<_> = seeds.map(|s| train_and_evaluate(0.0, s)).collect();
     let mean =
