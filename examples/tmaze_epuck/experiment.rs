@@ -37,8 +37,15 @@ impl Condition {
     pub fn reservoir(self, base: &ReservoirConfig) -> ReservoirConfig {
         match self {
             Condition::Esn => base.clone(),
-            Condition::Memoryless => ReservoirConfig { spectral_radius: 0.0, ..base.clone() },
-            Condition::Feedforward => ReservoirConfig { spectral_radius: 0.0, leak_rate: 1.0, ..base.clone() },
+            Condition::Memoryless => ReservoirConfig {
+                spectral_radius: 0.0,
+                ..base.clone()
+            },
+            Condition::Feedforward => ReservoirConfig {
+                spectral_radius: 0.0,
+                leak_rate: 1.0,
+                ..base.clone()
+            },
         }
     }
 }
@@ -61,12 +68,17 @@ pub struct RunSpec {
 pub fn agent_config(decisions: u64, seed: u64) -> FittedQConfig {
     let paper = EpsilonSchedule::paper();
     let scale = decisions as f64 / 330_000.0;
-    let mut switches: Vec<u64> = paper.switches().iter().map(|&s| (s as f64 * scale).round() as u64).collect();
+    let mut switches: Vec<u64> = paper
+        .switches()
+        .iter()
+        .map(|&s| (s as f64 * scale).round() as u64)
+        .collect();
     for i in 1..switches.len() {
         switches[i] = switches[i].max(switches[i - 1] + 1);
     }
     FittedQConfig {
-        epsilon: EpsilonSchedule::new(paper.values().to_vec(), switches).expect("scaled schedule is valid"),
+        epsilon: EpsilonSchedule::new(paper.values().to_vec(), switches)
+            .expect("scaled schedule is valid"),
         seed,
         ..FittedQConfig::paper()
     }
@@ -141,7 +153,11 @@ fn cue_index(side: Side) -> usize {
 pub fn run(spec: &RunSpec, progress: &(dyn Fn(u64) + Sync)) -> resq::Result<RunResult> {
     let started = Instant::now();
     let task = TaskConfig {
-        trajectory: if spec.record_figures { TrajectoryRecording::Decisions } else { TrajectoryRecording::Off },
+        trajectory: if spec.record_figures {
+            TrajectoryRecording::Decisions
+        } else {
+            TrajectoryRecording::Off
+        },
         ..spec.task.clone()
     };
     let mut env = TMaze::new(task)?;
@@ -150,7 +166,10 @@ pub fn run(spec: &RunSpec, progress: &(dyn Fn(u64) + Sync)) -> resq::Result<RunR
     let mut goals = vec![[0u32; 2]; bins];
     let mut episodes = Vec::new();
     let mut trajectories = Vec::new();
-    let stage_starts: Vec<u64> = STAGES.iter().map(|f| (f * spec.decisions as f64) as u64).collect();
+    let stage_starts: Vec<u64> = STAGES
+        .iter()
+        .map(|f| (f * spec.decisions as f64) as u64)
+        .collect();
     let mut refit_time = Duration::ZERO;
     while agent.decisions() < spec.decisions {
         let start_decision = agent.decisions();
@@ -170,10 +189,21 @@ pub fn run(spec: &RunSpec, progress: &(dyn Fn(u64) + Sync)) -> resq::Result<RunR
             passing_side: ep.passing_side,
         });
         if spec.record_figures {
-            let stage = stage_starts.iter().rposition(|&s| start_decision >= s).unwrap_or(0);
-            let recorded = trajectories.iter().filter(|t: &&Trajectory| t.stage == stage).count();
+            let stage = stage_starts
+                .iter()
+                .rposition(|&s| start_decision >= s)
+                .unwrap_or(0);
+            let recorded = trajectories
+                .iter()
+                .filter(|t: &&Trajectory| t.stage == stage)
+                .count();
             if recorded < PATHS_PER_STAGE {
-                trajectories.push(Trajectory { stage, cue: ep.cue, outcome, path: env.trajectory().to_vec() });
+                trajectories.push(Trajectory {
+                    stage,
+                    cue: ep.cue,
+                    outcome,
+                    path: env.trajectory().to_vec(),
+                });
             }
         }
         progress(ep.length as u64);
@@ -184,7 +214,11 @@ pub fn run(spec: &RunSpec, progress: &(dyn Fn(u64) + Sync)) -> resq::Result<RunR
         greedy_rate(&agent, &spec.task, Side::Left, per_cue, spec.agent.seed)?,
         greedy_rate(&agent, &spec.task, Side::Right, per_cue, spec.agent.seed)?,
     ];
-    let states = if spec.record_figures { Some(trace_states(&agent, &spec.task, spec.agent.seed)?) } else { None };
+    let states = if spec.record_figures {
+        Some(trace_states(&agent, &spec.task, spec.agent.seed)?)
+    } else {
+        None
+    };
     Ok(RunResult {
         condition: spec.condition,
         run: spec.run,
@@ -201,8 +235,18 @@ pub fn run(spec: &RunSpec, progress: &(dyn Fn(u64) + Sync)) -> resq::Result<RunR
 }
 
 /// Greedy (ε = 0) success rate over `episodes` episodes with the cue fixed.
-fn greedy_rate(agent: &FittedQ, task: &TaskConfig, cue: Side, episodes: usize, seed: u64) -> resq::Result<f64> {
-    let mut env = TMaze::new(TaskConfig { cue: Some(cue), trajectory: TrajectoryRecording::Off, ..task.clone() })?;
+fn greedy_rate(
+    agent: &FittedQ,
+    task: &TaskConfig,
+    cue: Side,
+    episodes: usize,
+    seed: u64,
+) -> resq::Result<f64> {
+    let mut env = TMaze::new(TaskConfig {
+        cue: Some(cue),
+        trajectory: TrajectoryRecording::Off,
+        ..task.clone()
+    })?;
     let mut rng = resq::seeded_rng(seed ^ 0x5eed_0000_0000 ^ cue_index(cue) as u64);
     let eval = agent.policy().evaluate(&mut env, episodes, &mut rng)?;
     Ok(eval.success_rate())
@@ -211,20 +255,31 @@ fn greedy_rate(agent: &FittedQ, task: &TaskConfig, cue: Side, episodes: usize, s
 /// Reservoir states over 10 greedy episodes (alternating cues), cue steps excluded.
 fn trace_states(agent: &FittedQ, task: &TaskConfig, seed: u64) -> resq::Result<StateTrace> {
     let units = agent.reservoir().units();
-    let mut trace = StateTrace { units, ..StateTrace::default() };
+    let mut trace = StateTrace {
+        units,
+        ..StateTrace::default()
+    };
     let mut rng = resq::seeded_rng(seed ^ 0x0000_face_0000);
     let mut states = Vec::new();
     for i in 0..10 {
         let cue = if i % 2 == 0 { Side::Left } else { Side::Right };
-        let mut env = TMaze::new(TaskConfig { cue: Some(cue), trajectory: TrajectoryRecording::Decisions, ..task.clone() })?;
+        let mut env = TMaze::new(TaskConfig {
+            cue: Some(cue),
+            trajectory: TrajectoryRecording::Decisions,
+            ..task.clone()
+        })?;
         states.clear();
-        let report = agent.policy().episode(&mut env, &mut rng, Some(&mut states))?;
+        let report = agent
+            .policy()
+            .episode(&mut env, &mut rng, Some(&mut states))?;
         debug_assert!(report.status != Status::Running);
         // trajectory()[k + 1] is the pose after decision k.
         let path = env.trajectory();
         trace.episode_starts.push(trace.cues.len());
         for k in task.forced_steps..report.length {
-            trace.states.extend_from_slice(&states[k * units..(k + 1) * units]);
+            trace
+                .states
+                .extend_from_slice(&states[k * units..(k + 1) * units]);
             trace.cues.push(cue);
             let pose = path.get(k + 1).copied().unwrap_or_else(|| env.pose());
             trace.positions.push((pose.x, pose.y));

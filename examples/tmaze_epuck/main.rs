@@ -44,7 +44,12 @@ struct Cli {
     #[arg(long)]
     decisions: Option<u64>,
     /// Conditions to run, comma-separated: esn (ρ = 0.9), memoryless (W = 0), feedforward (W = 0, α = 1)
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "esn,memoryless")]
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "esn,memoryless"
+    )]
     conditions: Vec<Condition>,
     /// Seed of run 0; run r uses seed + r (same seed across conditions)
     #[arg(long, default_value_t = 0)]
@@ -118,13 +123,20 @@ struct Plan {
 
 fn plan(cli: &Cli) -> Result<Plan, String> {
     let runs = cli.runs.unwrap_or(if cli.quick { 2 } else { 10 });
-    let decisions = cli.decisions.unwrap_or(if cli.quick { 30_000 } else { 330_000 });
-    let eval_episodes = cli.eval_episodes.unwrap_or(if cli.quick { 40 } else { 200 });
+    let decisions = cli
+        .decisions
+        .unwrap_or(if cli.quick { 30_000 } else { 330_000 });
+    let eval_episodes = cli
+        .eval_episodes
+        .unwrap_or(if cli.quick { 40 } else { 200 });
     if runs == 0 {
         return Err("--runs must be at least 1".into());
     }
     if decisions < 2 * experiment::BIN {
-        return Err(format!("--decisions must be at least {}", 2 * experiment::BIN));
+        return Err(format!(
+            "--decisions must be at least {}",
+            2 * experiment::BIN
+        ));
     }
     if eval_episodes < 2 {
         return Err("--eval-episodes must be at least 2 (one per cue)".into());
@@ -156,36 +168,73 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
             if let Some(lambda) = cli.ridge {
                 agent.ridge.lambda = lambda;
             }
-            agent.validate().map_err(|e| format!("agent settings: {e}"))?;
-            specs.push(RunSpec { condition, run, agent, task: task.clone(), decisions, eval_episodes, record_figures: run == 0 });
+            agent
+                .validate()
+                .map_err(|e| format!("agent settings: {e}"))?;
+            specs.push(RunSpec {
+                condition,
+                run,
+                agent,
+                task: task.clone(),
+                decisions,
+                eval_episodes,
+                record_figures: run == 0,
+            });
         }
     }
-    Ok(Plan { runs, decisions, eval_episodes, specs, task })
+    Ok(Plan {
+        runs,
+        decisions,
+        eval_episodes,
+        specs,
+        task,
+    })
 }
 
 fn progress_bar(total: u64, visible: bool) -> ProgressBar {
-    let bar = ProgressBar::with_draw_target(Some(total), if visible { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
+    let bar = ProgressBar::with_draw_target(
+        Some(total),
+        if visible {
+            ProgressDrawTarget::stderr()
+        } else {
+            ProgressDrawTarget::hidden()
+        },
+    );
     bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {human_pos}/{human_len} decisions  {per_sec}  ETA {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {human_pos}/{human_len} decisions  {per_sec}  ETA {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     bar
 }
 
 /// Runs every spec on `threads` workers; results come back in spec order.
 fn run_all(specs: &[RunSpec], threads: usize, bar: &ProgressBar) -> Result<Vec<RunResult>, String> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| e.to_string())?;
     let progress = |n: u64| bar.inc(n);
     pool.install(|| {
         specs
             .par_iter()
-            .map(|spec| experiment::run(spec, &progress).map_err(|e| format!("{} run {}: {e}", spec.condition.name(), spec.run)))
+            .map(|spec| {
+                experiment::run(spec, &progress)
+                    .map_err(|e| format!("{} run {}: {e}", spec.condition.name(), spec.run))
+            })
             .collect()
     })
 }
 
-fn write_outputs(out: &Path, plan: &Plan, cli: &Cli, results: &[RunResult], wall: f64) -> Result<Vec<output::ConditionStats>, Box<dyn std::error::Error>> {
+fn write_outputs(
+    out: &Path,
+    plan: &Plan,
+    cli: &Cli,
+    results: &[RunResult],
+    wall: f64,
+) -> Result<Vec<output::ConditionStats>, Box<dyn std::error::Error>> {
     std::fs::create_dir_all(out)?;
     let mut conditions: Vec<Condition> = Vec::new();
     for s in &plan.specs {
@@ -209,18 +258,41 @@ fn write_outputs(out: &Path, plan: &Plan, cli: &Cli, results: &[RunResult], wall
         "epsilon_switches": plan.specs[0].agent.epsilon.switches(),
         "threads": cli.threads,
     });
-    output::write_summary(&out.join("summary.json"), plan.decisions, plan.runs, wall, settings, &stats)?;
+    output::write_summary(
+        &out.join("summary.json"),
+        plan.decisions,
+        plan.runs,
+        wall,
+        settings,
+        &stats,
+    )?;
     plots::fig5(&out.join("fig5.svg"), &conditions, results)?;
-    plots::fig6_trajectories(&out.join("fig6_trajectories.svg"), &plan.task.arena, &conditions, results, plan.decisions)?;
-    let pca_source = results.iter().find(|r| r.condition == Condition::Esn && r.states.is_some()).or_else(|| results.iter().find(|r| r.states.is_some()));
+    plots::fig6_trajectories(
+        &out.join("fig6_trajectories.svg"),
+        &plan.task.arena,
+        &conditions,
+        results,
+        plan.decisions,
+    )?;
+    let pca_source = results
+        .iter()
+        .find(|r| r.condition == Condition::Esn && r.states.is_some())
+        .or_else(|| results.iter().find(|r| r.states.is_some()));
     if let Some(r) = pca_source {
-        plots::fig6_pca(&out.join("fig6_pca.svg"), r.condition, r.states.as_ref().expect("checked"))?;
+        plots::fig6_pca(
+            &out.join("fig6_pca.svg"),
+            r.condition,
+            r.states.as_ref().expect("checked"),
+        )?;
     }
     if cli.save_agents {
         let dir = out.join("agents");
         std::fs::create_dir_all(&dir)?;
         for r in results {
-            std::fs::write(dir.join(format!("{}_{}.json", r.condition.name(), r.run)), serde_json::to_string(&r.trained)?)?;
+            std::fs::write(
+                dir.join(format!("{}_{}.json", r.condition.name(), r.run)),
+                serde_json::to_string(&r.trained)?,
+            )?;
         }
     }
     Ok(stats)
@@ -229,7 +301,9 @@ fn write_outputs(out: &Path, plan: &Plan, cli: &Cli, results: &[RunResult], wall
 fn execute(cli: &Cli) -> Result<String, String> {
     let plan = plan(cli)?;
     faer::set_global_parallelism(faer::Par::Seq);
-    let threads = cli.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let threads = cli
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     if threads == 0 {
         return Err("--threads must be at least 1".into());
     }
@@ -239,7 +313,8 @@ fn execute(cli: &Cli) -> Result<String, String> {
     let results = run_all(&plan.specs, threads, &bar)?;
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
-    let stats = write_outputs(&cli.out, &plan, cli, &results, wall).map_err(|e| format!("writing {}: {e}", cli.out.display()))?;
+    let stats = write_outputs(&cli.out, &plan, cli, &results, wall)
+        .map_err(|e| format!("writing {}: {e}", cli.out.display()))?;
     Ok(output::table(&stats, wall))
 }
 
@@ -265,21 +340,46 @@ mod tests {
     #[test]
     fn quick_run_writes_every_output() {
         let out = std::env::temp_dir().join(format!("resq_tmaze_quick_{}", std::process::id()));
-        let cli = Cli::parse_from(["tmaze_epuck", "--quick", "--quiet", "--decisions", "12000", "--threads", "2", "--out", out.to_str().unwrap()]);
+        let cli = Cli::parse_from([
+            "tmaze_epuck",
+            "--quick",
+            "--quiet",
+            "--decisions",
+            "12000",
+            "--threads",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         let table = execute(&cli).expect("quick run");
         assert!(table.contains("esn") && table.contains("memoryless"));
-        for file in ["goals.csv", "episodes.csv", "summary.json", "fig5.svg", "fig6_trajectories.svg", "fig6_pca.svg"] {
-            let len = std::fs::metadata(out.join(file)).unwrap_or_else(|e| panic!("{file}: {e}")).len();
+        for file in [
+            "goals.csv",
+            "episodes.csv",
+            "summary.json",
+            "fig5.svg",
+            "fig6_trajectories.svg",
+            "fig6_pca.svg",
+        ] {
+            let len = std::fs::metadata(out.join(file))
+                .unwrap_or_else(|e| panic!("{file}: {e}"))
+                .len();
             assert!(len > 100, "{file} has {len} bytes");
         }
-        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
         assert_eq!(summary["decisions"], 12_000);
         assert_eq!(summary["runs"], 2);
         for condition in ["esn", "memoryless"] {
             for side in ["left", "right"] {
-                let g = summary["conditions"][condition]["greedy_success"][side].as_f64().unwrap();
+                let g = summary["conditions"][condition]["greedy_success"][side]
+                    .as_f64()
+                    .unwrap();
                 assert!((0.0..=1.0).contains(&g), "{condition} {side}: {g}");
-                assert!(summary["conditions"][condition]["final_goals_per_2000"][side]["mean"].is_f64());
+                assert!(
+                    summary["conditions"][condition]["final_goals_per_2000"][side]["mean"].is_f64()
+                );
             }
         }
         let episodes = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
@@ -290,19 +390,45 @@ mod tests {
     #[test]
     fn results_do_not_depend_on_the_thread_count() {
         let run = |threads: &str| {
-            let out = std::env::temp_dir().join(format!("resq_tmaze_threads_{threads}_{}", std::process::id()));
-            let cli = Cli::parse_from(["tmaze_epuck", "--quick", "--quiet", "--decisions", "4000", "--runs", "2", "--conditions", "esn", "--threads", threads, "--out", out.to_str().unwrap()]);
+            let out = std::env::temp_dir().join(format!(
+                "resq_tmaze_threads_{threads}_{}",
+                std::process::id()
+            ));
+            let cli = Cli::parse_from([
+                "tmaze_epuck",
+                "--quick",
+                "--quiet",
+                "--decisions",
+                "4000",
+                "--runs",
+                "2",
+                "--conditions",
+                "esn",
+                "--threads",
+                threads,
+                "--out",
+                out.to_str().unwrap(),
+            ]);
             let plan = plan(&cli).unwrap();
             let bar = progress_bar(1, false);
             let results = run_all(&plan.specs, threads.parse().unwrap(), &bar).unwrap();
-            results.iter().map(|r| (r.goals.clone(), r.greedy_success, r.episodes.len())).collect::<Vec<_>>()
+            results
+                .iter()
+                .map(|r| (r.goals.clone(), r.greedy_success, r.episodes.len()))
+                .collect::<Vec<_>>()
         };
         assert_eq!(run("1"), run("2"));
     }
 
     #[test]
     fn bad_arguments_are_errors_not_panics() {
-        for args in [vec!["--runs", "0"], vec!["--decisions", "10"], vec!["--eval-episodes", "1"], vec!["--horizon", "5", "--ridge", "-1"], vec!["--threads", "0"]] {
+        for args in [
+            vec!["--runs", "0"],
+            vec!["--decisions", "10"],
+            vec!["--eval-episodes", "1"],
+            vec!["--horizon", "5", "--ridge", "-1"],
+            vec!["--threads", "0"],
+        ] {
             let mut full = vec!["tmaze_epuck", "--quiet"];
             full.extend(args.iter());
             let cli = Cli::parse_from(&full);

@@ -43,7 +43,15 @@ pub fn write_goals(path: &Path, results: &[RunResult]) -> io::Result<()> {
     for r in results {
         for (b, g) in r.goals.iter().enumerate() {
             for (c, side) in [Side::Left, Side::Right].into_iter().enumerate() {
-                writeln!(out, "{},{},{},{},{}", r.condition.name(), r.run, b as u64 * BIN, side_name(side), g[c])?;
+                writeln!(
+                    out,
+                    "{},{},{},{},{}",
+                    r.condition.name(),
+                    r.run,
+                    b as u64 * BIN,
+                    side_name(side),
+                    g[c]
+                )?;
             }
         }
     }
@@ -53,7 +61,10 @@ pub fn write_goals(path: &Path, results: &[RunResult]) -> io::Result<()> {
 /// `episodes.csv`: one row per training episode.
 pub fn write_episodes(path: &Path, results: &[RunResult]) -> io::Result<()> {
     let mut out = io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(out, "condition,run,start_decision,cue,outcome,length,passing_side")?;
+    writeln!(
+        out,
+        "condition,run,start_decision,cue,outcome,length,passing_side"
+    )?;
     for r in results {
         for e in &r.episodes {
             writeln!(
@@ -90,7 +101,10 @@ pub fn condition_stats(conditions: &[Condition], results: &[RunResult]) -> Vec<C
     conditions
         .iter()
         .map(|&condition| {
-            let rs: Vec<&RunResult> = results.iter().filter(|r| r.condition == condition).collect();
+            let rs: Vec<&RunResult> = results
+                .iter()
+                .filter(|r| r.condition == condition)
+                .collect();
             let per_cue = |f: &dyn Fn(&RunResult) -> [f64; 2]| {
                 [0, 1].map(|c| mean_std(&rs.iter().map(|r| f(r)[c]).collect::<Vec<_>>()))
             };
@@ -99,7 +113,8 @@ pub fn condition_stats(conditions: &[Condition], results: &[RunResult]) -> Vec<C
                 runs: rs.len(),
                 greedy: per_cue(&|r| r.greedy_success),
                 final_goals: per_cue(&final_goals),
-                wall_per_run: rs.iter().map(|r| r.wall.as_secs_f64()).sum::<f64>() / rs.len() as f64,
+                wall_per_run: rs.iter().map(|r| r.wall.as_secs_f64()).sum::<f64>()
+                    / rs.len() as f64,
                 greedy_per_run: rs.iter().map(|r| r.greedy_success).collect(),
             }
         })
@@ -137,13 +152,19 @@ pub fn write_summary(
         "settings": settings,
         "conditions": conditions,
     });
-    std::fs::write(path, serde_json::to_string_pretty(&summary).expect("JSON") + "\n")
+    std::fs::write(
+        path,
+        serde_json::to_string_pretty(&summary).expect("JSON") + "\n",
+    )
 }
 
 /// The table printed at the end of a run.
 pub fn table(stats: &[ConditionStats], wall_seconds: f64) -> String {
     let mut t = String::new();
-    let _ = writeln!(t, "| condition | runs | greedy success left | greedy success right | final goals/2000 left | final goals/2000 right | s per run |");
+    let _ = writeln!(
+        t,
+        "| condition | runs | greedy success left | greedy success right | final goals/2000 left | final goals/2000 right | s per run |"
+    );
     let _ = writeln!(t, "|---|---|---|---|---|---|---|");
     for s in stats {
         let pct = |v: (f64, f64)| format!("{:.1} ± {:.1} %", 100.0 * v.0, 100.0 * v.1);

@@ -30,19 +30,40 @@ pub fn fig5(path: &Path, conditions: &[Condition], results: &[RunResult]) -> Plo
     let root = SVGBackend::new(path, (900, height)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((conditions.len(), 1));
-    let y_max = results.iter().flat_map(|r| r.goals.iter().flat_map(|g| g.iter())).copied().max().unwrap_or(1).max(1);
+    let y_max = results
+        .iter()
+        .flat_map(|r| r.goals.iter().flat_map(|g| g.iter()))
+        .copied()
+        .max()
+        .unwrap_or(1)
+        .max(1);
     for (i, (panel, &condition)) in panels.iter().zip(conditions).enumerate() {
-        let runs: Vec<&RunResult> = results.iter().filter(|r| r.condition == condition).collect();
+        let runs: Vec<&RunResult> = results
+            .iter()
+            .filter(|r| r.condition == condition)
+            .collect();
         let bins = runs.iter().map(|r| r.goals.len()).min().unwrap_or(0);
         let x_max = bins as f64 * BIN as f64;
         let letter = (b'a' + i as u8) as char;
         let mut chart = ChartBuilder::on(panel)
-            .caption(format!("({letter}) {} — goals per {BIN} decisions, mean ± std over {} runs", condition.name(), runs.len()), ("sans-serif", 18))
+            .caption(
+                format!(
+                    "({letter}) {} — goals per {BIN} decisions, mean ± std over {} runs",
+                    condition.name(),
+                    runs.len()
+                ),
+                ("sans-serif", 18),
+            )
             .margin(12)
             .x_label_area_size(36)
             .y_label_area_size(48)
             .build_cartesian_2d(0.0..x_max.max(1.0), 0.0..(y_max as f64 * 1.1))?;
-        chart.configure_mesh().x_desc("decisions").y_desc("goals").light_line_style(WHITE.mix(0.0)).draw()?;
+        chart
+            .configure_mesh()
+            .x_desc("decisions")
+            .y_desc("goals")
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
         for (cue, side) in [(0usize, Side::Left), (1, Side::Right)] {
             let colour = cue_colour(side);
             let stats: Vec<(f64, f64, f64)> = (0..bins)
@@ -57,56 +78,107 @@ pub fn fig5(path: &Path, conditions: &[Condition], results: &[RunResult]) -> Plo
                 .map(|&(x, m, s)| (x, m + s))
                 .chain(stats.iter().rev().map(|&(x, m, s)| (x, (m - s).max(0.0))))
                 .collect();
-            chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.18).filled())))?;
+            chart.draw_series(std::iter::once(Polygon::new(
+                band,
+                colour.mix(0.18).filled(),
+            )))?;
             let label = match side {
                 Side::Left => "left cue",
                 Side::Right => "right cue",
             };
             chart
-                .draw_series(LineSeries::new(stats.iter().map(|&(x, m, _)| (x, m)), colour.stroke_width(2)))?
+                .draw_series(LineSeries::new(
+                    stats.iter().map(|&(x, m, _)| (x, m)),
+                    colour.stroke_width(2),
+                ))?
                 .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+                });
         }
-        chart.configure_series_labels().position(SeriesLabelPosition::UpperLeft).background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
     }
     root.present()?;
     Ok(())
 }
 
 fn draw_rect<DB: DrawingBackend>(
-    chart: &mut ChartContext<'_, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>,
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
     r: &Rect,
     style: ShapeStyle,
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
-    chart.draw_series(std::iter::once(Rectangle::new([(r.x_min, r.y_min), (r.x_max, r.y_max)], style)))?;
+    chart.draw_series(std::iter::once(Rectangle::new(
+        [(r.x_min, r.y_min), (r.x_max, r.y_max)],
+        style,
+    )))?;
     Ok(())
 }
 
 /// Fig. 6(a): robot paths in the arena at stages of learning (columns), one row per
 /// condition, coloured by cue.
-pub fn fig6_trajectories(path: &Path, arena: &Arena, conditions: &[Condition], results: &[RunResult], decisions: u64) -> PlotResult {
+pub fn fig6_trajectories(
+    path: &Path,
+    arena: &Arena,
+    conditions: &[Condition],
+    results: &[RunResult],
+    decisions: u64,
+) -> PlotResult {
     let rows = conditions.len();
-    let root = SVGBackend::new(path, (260 * STAGES.len() as u32, 330 * rows as u32)).into_drawing_area();
+    let root =
+        SVGBackend::new(path, (260 * STAGES.len() as u32, 330 * rows as u32)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((rows, STAGES.len()));
     let a = arena.interior;
     for (row, &condition) in conditions.iter().enumerate() {
-        let Some(result) = results.iter().find(|r| r.condition == condition && !r.trajectories.is_empty()) else { continue };
+        let Some(result) = results
+            .iter()
+            .find(|r| r.condition == condition && !r.trajectories.is_empty())
+        else {
+            continue;
+        };
         for (stage, fraction) in STAGES.iter().enumerate() {
             let panel = &panels[row * STAGES.len() + stage];
             let mut chart = ChartBuilder::on(panel)
-                .caption(format!("{} run {} from decision {}", condition.name(), result.run, (fraction * decisions as f64) as u64), ("sans-serif", 13))
+                .caption(
+                    format!(
+                        "{} run {} from decision {}",
+                        condition.name(),
+                        result.run,
+                        (fraction * decisions as f64) as u64
+                    ),
+                    ("sans-serif", 13),
+                )
                 .margin(6)
                 .build_cartesian_2d(a.x_min - 2.0..a.x_max + 2.0, a.y_min - 2.0..a.y_max + 2.0)?;
             draw_rect(&mut chart, &a, BLACK.stroke_width(2))?;
             draw_rect(&mut chart, &arena.obstacle, BLACK.mix(0.6).filled())?;
-            draw_rect(&mut chart, &arena.goal, RGBColor(120, 200, 230).mix(0.35).filled())?;
+            draw_rect(
+                &mut chart,
+                &arena.goal,
+                RGBColor(120, 200, 230).mix(0.35).filled(),
+            )?;
             draw_rect(&mut chart, &arena.start, BLACK.stroke_width(1))?;
             for t in result.trajectories.iter().filter(|t| t.stage == stage) {
                 let colour = cue_colour(t.cue);
-                chart.draw_series(LineSeries::new(t.path.iter().map(|p| (p.x, p.y)), colour.stroke_width(1)))?;
+                chart.draw_series(LineSeries::new(
+                    t.path.iter().map(|p| (p.x, p.y)),
+                    colour.stroke_width(1),
+                ))?;
                 if let Some(end) = t.path.last() {
-                    chart.draw_series(std::iter::once(Circle::new((end.x, end.y), 3, colour.filled())))?;
+                    chart.draw_series(std::iter::once(Circle::new(
+                        (end.x, end.y),
+                        3,
+                        colour.filled(),
+                    )))?;
                 }
             }
         }
@@ -121,15 +193,21 @@ pub fn fig6_trajectories(path: &Path, arena: &Arena, conditions: &[Condition], r
 pub fn principal_components(trace: &StateTrace) -> (Vec<[f64; 3]>, [f64; 3]) {
     let n = trace.units;
     let rows = trace.states.len() / n;
-    let mean: Vec<f64> = (0..n).map(|j| (0..rows).map(|i| trace.states[i * n + j]).sum::<f64>() / rows as f64).collect();
+    let mean: Vec<f64> = (0..n)
+        .map(|j| (0..rows).map(|i| trace.states[i * n + j]).sum::<f64>() / rows as f64)
+        .collect();
     let x = Mat::<f64>::from_fn(rows, n, |i, j| trace.states[i * n + j] - mean[j]);
     let cov = x.transpose() * &x;
-    let eig = cov.self_adjoint_eigen(faer::Side::Lower).expect("symmetric eigendecomposition");
+    let eig = cov
+        .self_adjoint_eigen(faer::Side::Lower)
+        .expect("symmetric eigendecomposition");
     let (u, s) = (eig.U(), eig.S());
     let total: f64 = (0..n).map(|k| s[k].max(0.0)).sum();
     let top = [n - 1, n - 2, n - 3];
     let explained = top.map(|k| s[k].max(0.0) / total);
-    let pcs = (0..rows).map(|i| top.map(|k| (0..n).map(|j| x[(i, j)] * u[(j, k)]).sum())).collect();
+    let pcs = (0..rows)
+        .map(|i| top.map(|k| (0..n).map(|j| x[(i, j)] * u[(j, k)]).sum()))
+        .collect();
     (pcs, explained)
 }
 
@@ -143,31 +221,60 @@ pub fn fig6_pca(path: &Path, condition: Condition, trace: &StateTrace) -> PlotRe
     let rows = left.split_evenly((4, 1));
     let t_max = pcs.len() as f64;
     for (k, panel) in rows.iter().enumerate() {
-        let values: Vec<f64> = if k < 3 { pcs.iter().map(|p| p[k]).collect() } else { trace.positions.iter().flat_map(|&(x, y)| [x, y]).collect() };
+        let values: Vec<f64> = if k < 3 {
+            pcs.iter().map(|p| p[k]).collect()
+        } else {
+            trace.positions.iter().flat_map(|&(x, y)| [x, y]).collect()
+        };
         let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let pad = (hi - lo).max(1e-9) * 0.05;
-        let caption = if k < 3 { format!("PC{} ({:.1} % of variance)", k + 1, 100.0 * explained[k]) } else { "robot x (solid), y (dashed), cm".to_string() };
+        let caption = if k < 3 {
+            format!("PC{} ({:.1} % of variance)", k + 1, 100.0 * explained[k])
+        } else {
+            "robot x (solid), y (dashed), cm".to_string()
+        };
         let mut chart = ChartBuilder::on(panel)
             .caption(caption, ("sans-serif", 13))
             .margin(4)
             .y_label_area_size(44)
             .x_label_area_size(if k == 3 { 26 } else { 8 })
             .build_cartesian_2d(0.0..t_max, lo - pad..hi + pad)?;
-        chart.configure_mesh().disable_mesh().y_labels(3).x_labels(if k == 3 { 6 } else { 0 }).draw()?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .y_labels(3)
+            .x_labels(if k == 3 { 6 } else { 0 })
+            .draw()?;
         for (e, &start) in trace.episode_starts.iter().enumerate() {
-            let end = trace.episode_starts.get(e + 1).copied().unwrap_or(pcs.len());
+            let end = trace
+                .episode_starts
+                .get(e + 1)
+                .copied()
+                .unwrap_or(pcs.len());
             if start >= end {
                 continue;
             }
             let colour = cue_colour(trace.cues[start]);
             if k < 3 {
-                chart.draw_series(LineSeries::new((start..end).map(|i| (i as f64, pcs[i][k])), colour.stroke_width(2)))?;
+                chart.draw_series(LineSeries::new(
+                    (start..end).map(|i| (i as f64, pcs[i][k])),
+                    colour.stroke_width(2),
+                ))?;
             } else {
-                chart.draw_series(LineSeries::new((start..end).map(|i| (i as f64, trace.positions[i].0)), colour.stroke_width(2)))?;
-                chart.draw_series(LineSeries::new((start..end).map(|i| (i as f64, trace.positions[i].1)), colour.mix(0.5).stroke_width(1)))?;
+                chart.draw_series(LineSeries::new(
+                    (start..end).map(|i| (i as f64, trace.positions[i].0)),
+                    colour.stroke_width(2),
+                ))?;
+                chart.draw_series(LineSeries::new(
+                    (start..end).map(|i| (i as f64, trace.positions[i].1)),
+                    colour.mix(0.5).stroke_width(1),
+                ))?;
             }
-            chart.draw_series(std::iter::once(PathElement::new(vec![(start as f64, lo - pad), (start as f64, hi + pad)], RGBColor(230, 190, 0).stroke_width(1))))?;
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(start as f64, lo - pad), (start as f64, hi + pad)],
+                RGBColor(230, 190, 0).stroke_width(1),
+            )))?;
         }
     }
     let range = |k: usize| {
@@ -176,7 +283,13 @@ pub fn fig6_pca(path: &Path, condition: Condition, trace: &StateTrace) -> PlotRe
         lo..hi.max(lo + 1e-9)
     };
     let mut chart = ChartBuilder::on(&right)
-        .caption(format!("{}: reservoir states, PC1–PC3 (black: left cue, blue: right cue)", condition.name()), ("sans-serif", 14))
+        .caption(
+            format!(
+                "{}: reservoir states, PC1–PC3 (black: left cue, blue: right cue)",
+                condition.name()
+            ),
+            ("sans-serif", 14),
+        )
         .margin(16)
         .build_cartesian_3d(range(0), range(1), range(2))?;
     chart.with_projection(|mut p| {
@@ -187,12 +300,19 @@ pub fn fig6_pca(path: &Path, condition: Condition, trace: &StateTrace) -> PlotRe
     });
     chart.configure_axes().draw()?;
     for (e, &start) in trace.episode_starts.iter().enumerate() {
-        let end = trace.episode_starts.get(e + 1).copied().unwrap_or(pcs.len());
+        let end = trace
+            .episode_starts
+            .get(e + 1)
+            .copied()
+            .unwrap_or(pcs.len());
         if start >= end {
             continue;
         }
         let colour = cue_colour(trace.cues[start]);
-        chart.draw_series(LineSeries::new((start..end).map(|i| (pcs[i][0], pcs[i][1], pcs[i][2])), colour.stroke_width(2)))?;
+        chart.draw_series(LineSeries::new(
+            (start..end).map(|i| (pcs[i][0], pcs[i][1], pcs[i][2])),
+            colour.stroke_width(2),
+        ))?;
     }
     root.present()?;
     Ok(())
