@@ -1,29 +1,133 @@
-//! The e-puck T-maze of Antonelo & Schrauwen (DESIGN.md §4), simulation half: this
-//! placeholder drives the scripted controller for both cues and prints the outcomes.
+//! The e-puck T-maze of Antonelo & Schrauwen (DESIGN.md §4) — simulation half.
+//!
+//! This placeholder (the experiment driver replaces it) exercises the simulation:
+//!
+//! ```text
+//! cargo run --release --example tmaze_epuck               # scripted controller, both cues
+//! cargo run --release --example tmaze_epuck -- --bfs      # shortest successes per cue
+//! cargo run --release --example tmaze_epuck -- --bench-env  # cost of one decision
+//! ```
 
+// The modules are the API of the driver to come; this placeholder uses only part of it.
+#[allow(dead_code)]
 mod arena;
+#[allow(dead_code)]
 mod bfs;
+#[allow(dead_code)]
 mod epuck;
+#[allow(dead_code)]
 mod task;
 
+use std::time::Instant;
+
+use rand::RngExt;
 use resq::Environment;
 
 use crate::arena::Side;
-use crate::task::{OBSERVATION_DIM, TMaze, TaskConfig, scripted_actions};
+use crate::epuck::Pose;
+use crate::task::{OBSERVATION_DIM, TMaze, TaskConfig, TrajectoryRecording, scripted_actions};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut env = TMaze::new(TaskConfig::noise_free())?;
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args
+        .iter()
+        .map(String::as_str)
+        .collect::<Vec<_>>()
+        .as_slice()
+    {
+        [] => scripted(),
+        ["--bfs"] => {
+            search();
+            Ok(())
+        }
+        ["--bench-env"] => bench(),
+        _ => Err("usage: tmaze_epuck [--bfs | --bench-env]".into()),
+    }
+}
+
+/// Runs the scripted controller once per cue, noise off and on, and prints the outcomes.
+fn scripted() -> Result<(), Box<dyn std::error::Error>> {
+    for (name, config) in [
+        ("noise off", TaskConfig::noise_free()),
+        ("noise on", TaskConfig::default()),
+    ] {
+        let mut env = TMaze::new(config)?;
+        let mut rng = resq::seeded_rng(0);
+        let mut obs = [0.0; OBSERVATION_DIM];
+        for cue in [Side::Left, Side::Right] {
+            env.set_next_cue(Some(cue));
+            env.reset(&mut rng, &mut obs)?;
+            for a in scripted_actions(cue) {
+                if env.step(a.index(), &mut rng, &mut obs)?.status.is_done() {
+                    break;
+                }
+            }
+            let s = env.summary();
+            let end = env.pose();
+            println!(
+                "{name}, cue {}: {} after {} decisions, passed {}, ended at ({:.1}, {:.1})",
+                cue.name(),
+                s.outcome.map_or("running", |o| o.name()),
+                s.length,
+                s.passing_side.map_or("-", Side::name),
+                end.x,
+                end.y,
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Breadth-first search from the start box centre (mean heading), noise off.
+fn search() {
+    let task = TaskConfig::noise_free();
+    let s = task.arena.start;
+    let heading = task.start_heading_deg + task.start_heading_jitter_deg / 2.0;
+    let start = Pose::new(
+        (s.x_min + s.x_max) / 2.0,
+        (s.y_min + s.y_max) / 2.0,
+        heading.to_radians(),
+    );
+    let t = Instant::now();
+    let found = bfs::search(&task, start, &bfs::BfsConfig::default());
+    println!(
+        "bfs: {} nodes expanded in {:.2?}",
+        found.expanded,
+        t.elapsed()
+    );
+    for cue in [Side::Left, Side::Right] {
+        match found.for_cue(cue) {
+            Some(actions) => {
+                let code: String = actions.iter().map(|a| ["L", "F", "R"][a.index()]).collect();
+                println!("cue {}: {} decisions: {code}", cue.name(), actions.len());
+            }
+            None => println!("cue {}: no success found", cue.name()),
+        }
+    }
+}
+
+/// Times decisions under a uniformly random policy, noise on, trajectory recording on.
+fn bench() -> Result<(), Box<dyn std::error::Error>> {
+    let config = TaskConfig {
+        trajectory: TrajectoryRecording::Decisions,
+        ..TaskConfig::default()
+    };
+    let mut env = TMaze::new(config)?;
     let mut rng = resq::seeded_rng(0);
     let mut obs = [0.0; OBSERVATION_DIM];
-    for cue in [Side::Left, Side::Right] {
-        env.set_next_cue(Some(cue));
-        env.reset(&mut rng, &mut obs)?;
-        for a in scripted_actions(cue) {
-            if env.step(a.index(), &mut rng, &mut obs)?.status.is_done() {
-                break;
-            }
+    let decisions = 2_000_000;
+    let mut episodes = 0usize;
+    env.reset(&mut rng, &mut obs)?;
+    let t = Instant::now();
+    for _ in 0..decisions {
+        let mask = env.allowed_actions();
+        let a = mask.nth(rng.random_range(0..mask.count())).unwrap_or(1);
+        if env.step(a, &mut rng, &mut obs)?.status.is_done() {
+            episodes += 1;
+            env.reset(&mut rng, &mut obs)?;
         }
-        println!("{cue:?}: {:?}", env.summary());
     }
+    let ns = t.elapsed().as_secs_f64() * 1e9 / decisions as f64;
+    println!("{decisions} decisions ({episodes} episodes): {ns:.0} ns per decision (incl. resets)");
     Ok(())
 }

@@ -14,8 +14,6 @@
 //! - readings come from the true distance to the first surface (the arena is closed, so
 //!   there always is one), plus noise, then clipped to [0, range].
 
-use std::convert::Infallible;
-
 use rand::{Rng, RngExt};
 use resq::{ActionMask, Environment, Status, Step};
 
@@ -338,12 +336,6 @@ pub enum TaskError {
         /// The length passed.
         found: usize,
     },
-}
-
-impl From<Infallible> for TaskError {
-    fn from(e: Infallible) -> Self {
-        match e {}
-    }
 }
 
 /// A finished (or running) episode in a few numbers: one `episodes.csv` row.
@@ -683,6 +675,7 @@ pub fn scripted_actions(cue: Side) -> Vec<Action> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::epuck::SensorLayout;
 
     fn run_script(env: &mut TMaze, seed: u64, actions: &[Action]) -> (Status, usize) {
         let mut rng = resq::seeded_rng(seed);
@@ -962,6 +955,30 @@ mod tests {
     }
 
     #[test]
+    fn frontal_fan_rays_against_the_obstacle_top() {
+        // From (0, 30) facing south, a radially mounted ray at bearing α starts 3.3 cm out
+        // and meets the obstacle top (y = 10) after 20 / cos α − 3.3 cm.
+        let config = TaskConfig {
+            sensors: SensorConfig {
+                layout: SensorLayout::FrontalFan,
+                ..SensorConfig::default()
+            },
+            ..TaskConfig::noise_free()
+        };
+        let world = World::new(&config);
+        let state = Kinematic::new(Pose::new(0.0, 30.0, -std::f64::consts::FRAC_PI_2));
+        let mut r = [0.0; NUM_SENSORS];
+        world.read_sensors(&state, None, &mut r);
+        let expect = |deg: f64| 20.0 / deg.to_radians().cos() - 3.3;
+        for (i, j, deg) in [(0, 7, 11.25), (1, 6, 33.75)] {
+            assert!((r[i] - expect(deg)).abs() < 1e-9, "{i}: {r:?}");
+            assert!((r[j] - expect(deg)).abs() < 1e-9, "{j}: {r:?}");
+        }
+        // ±56.25° would need 32.7 cm, ±78.75° passes beside the obstacle: clipped to 30.
+        assert_eq!([r[2], r[3], r[4], r[5]], [30.0; 4]);
+    }
+
+    #[test]
     fn sensor_noise_has_the_specified_statistics() {
         // Pose (35, 0) facing south: sensor 5 (+90°, robot's left) looks east at the east
         // wall from x = 35 + 3.3: true distance 11.7 cm, far from both clip bounds.
@@ -991,5 +1008,44 @@ mod tests {
         let std = (sum_sq / n as f64 - mean * mean).sqrt();
         assert!(mean.abs() < 0.1, "mean {mean}");
         assert!((std - 3.0).abs() < 0.1, "std {std}");
+    }
+}
+
+#[cfg(test)]
+mod timing {
+    use super::*;
+
+    fn ns_per_decision(config: TaskConfig) -> f64 {
+        let mut env = TMaze::new(config).unwrap();
+        let mut rng = resq::seeded_rng(0);
+        let mut obs = [0.0; OBSERVATION_DIM];
+        env.reset(&mut rng, &mut obs).unwrap();
+        let n = 500_000;
+        let t = std::time::Instant::now();
+        for k in 0..n {
+            // A cheap deterministic policy, so the timing is the environment's.
+            let a = if env.is_forced() { 1 } else { (k * 7 / 5) % 3 };
+            if env.step(a, &mut rng, &mut obs).unwrap().status.is_done() {
+                env.reset(&mut rng, &mut obs).unwrap();
+            }
+        }
+        t.elapsed().as_secs_f64() * 1e9 / n as f64
+    }
+
+    /// `cargo test --example tmaze_epuck -- --ignored --nocapture decision_cost`
+    #[test]
+    #[ignore = "timing; run by hand"]
+    fn decision_cost() {
+        for _ in 0..3 {
+            let on = ns_per_decision(TaskConfig::default());
+            let off = ns_per_decision(TaskConfig::noise_free());
+            let untraced = ns_per_decision(TaskConfig {
+                trajectory: TrajectoryRecording::Off,
+                ..TaskConfig::default()
+            });
+            eprintln!(
+                "ns per decision: noise on {on:.0}, noise off {off:.0}, noise on + no trajectory {untraced:.0}"
+            );
+        }
     }
 }
