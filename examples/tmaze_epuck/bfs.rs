@@ -9,7 +9,7 @@
 //! reports are upper bounds that tighten as the cells shrink.
 
 use crate::arena::Side;
-use crate::epuck::{Kinematic, Pose, Primitive};
+use crate::epuck::{Kinematic, Pose, Primitive, positive};
 use crate::task::{Action, TaskConfig, World};
 
 /// Grid and limits of the search.
@@ -51,6 +51,19 @@ pub struct BfsResult {
     pub expanded: usize,
 }
 
+impl BfsConfig {
+    /// Checks the fields against the ranges in the table above.
+    ///
+    /// # Errors
+    ///
+    /// [`resq::Error::InvalidParameter`] naming the first bad field.
+    pub fn validate(&self) -> resq::Result<()> {
+        positive("bfs.cell_cm", self.cell_cm)?;
+        positive("bfs.cell_deg", self.cell_deg)?;
+        Ok(())
+    }
+}
+
 impl BfsResult {
     /// The sequence for `cue`.
     pub fn for_cue(&self, cue: Side) -> Option<&[Action]> {
@@ -64,8 +77,19 @@ impl BfsResult {
 /// Breadth-first search from `start` in the noise-free world of `task` (its slip and
 /// sensor noise are ignored; goal, collisions, forced steps and passing side are as in
 /// the task). Success means: centre in the goal box at the end of a decision, having
-/// passed on the cued side. `task` and `bfs` are assumed valid (positive cells).
-pub fn search(task: &TaskConfig, start: Pose, bfs: &BfsConfig) -> BfsResult {
+/// passed on the cued side. A search deeper than 2³² nodes stops early.
+///
+/// # Errors
+///
+/// [`resq::Error::InvalidParameter`] from [`TaskConfig::validate`] or
+/// [`BfsConfig::validate`].
+pub fn search(task: &TaskConfig, start: Pose, bfs: &BfsConfig) -> resq::Result<BfsResult> {
+    task.validate()?;
+    bfs.validate()?;
+    Ok(run(task, start, bfs))
+}
+
+fn run(task: &TaskConfig, start: Pose, bfs: &BfsConfig) -> BfsResult {
     let world = World::new(task);
     let arena = world.arena();
     let mut result = BfsResult {
@@ -227,7 +251,7 @@ mod tests {
         let task = TaskConfig::noise_free();
         let start = start(&task);
         let t = std::time::Instant::now();
-        let found = search(&task, start, &BfsConfig::default());
+        let found = search(&task, start, &BfsConfig::default()).unwrap();
         eprintln!("bfs: {} nodes in {:?}", found.expanded, t.elapsed());
         for cue in [Side::Left, Side::Right] {
             let actions = found.for_cue(cue).expect("a solution");
@@ -254,5 +278,22 @@ mod tests {
             }
             assert_eq!(status, Status::Terminated { success: true }, "{cue:?}");
         }
+    }
+
+    #[test]
+    fn bad_grids_are_rejected() {
+        let task = TaskConfig::noise_free();
+        let bad = BfsConfig {
+            cell_cm: 0.0,
+            ..BfsConfig::default()
+        };
+        let err = search(&task, start(&task), &bad);
+        assert!(matches!(
+            err,
+            Err(resq::Error::InvalidParameter {
+                name: "bfs.cell_cm",
+                ..
+            })
+        ));
     }
 }

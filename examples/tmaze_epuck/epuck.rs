@@ -167,6 +167,7 @@ impl RobotConfig {
     }
 }
 
+/// `Ok` if `v` is finite and positive, else [`resq::Error::InvalidParameter`].
 pub(crate) fn positive(name: &'static str, v: f64) -> resq::Result<()> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -175,6 +176,7 @@ pub(crate) fn positive(name: &'static str, v: f64) -> resq::Result<()> {
     }
 }
 
+/// [`resq::Error::InvalidParameter`] for `name = v`.
 pub(crate) fn invalid(name: &'static str, v: f64, expected: &'static str) -> resq::Error {
     resq::Error::InvalidParameter {
         name,

@@ -36,10 +36,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .as_slice()
     {
         [] => scripted(),
-        ["--bfs"] => {
-            search();
-            Ok(())
-        }
+        ["--bfs"] => search(),
         ["--bench-env"] => bench(),
         _ => Err("usage: tmaze_epuck [--bfs | --bench-env]".into()),
     }
@@ -79,7 +76,7 @@ fn scripted() -> Result<(), Box<dyn std::error::Error>> {
 }
 
 /// Breadth-first search from the start box centre (mean heading), noise off.
-fn search() {
+fn search() -> Result<(), Box<dyn std::error::Error>> {
     let task = TaskConfig::noise_free();
     let s = task.arena.start;
     let heading = task.start_heading_deg + task.start_heading_jitter_deg / 2.0;
@@ -89,7 +86,7 @@ fn search() {
         heading.to_radians(),
     );
     let t = Instant::now();
-    let found = bfs::search(&task, start, &bfs::BfsConfig::default());
+    let found = bfs::search(&task, start, &bfs::BfsConfig::default())?;
     println!(
         "bfs: {} nodes expanded in {:.2?}",
         found.expanded,
@@ -104,6 +101,7 @@ fn search() {
             None => println!("cue {}: no success found", cue.name()),
         }
     }
+    Ok(())
 }
 
 /// Times decisions under a uniformly random policy, noise on, trajectory recording on.

@@ -354,11 +354,10 @@ pub struct EpisodeSummary {
 
 /// The cued e-puck T-maze, an [`Environment`] with 9 inputs and 3 actions.
 ///
-/// ```ignore
-/// let mut env = TMaze::new(TaskConfig::default())?;
-/// let mut obs = [0.0; 9];
-/// env.reset(&mut rng, &mut obs)?;
-/// ```
+/// Build it with [`TMaze::new`], then `reset` / `step` with a caller-owned
+/// `[f64; OBSERVATION_DIM]` buffer and the agent's generator. After each step the
+/// accessors ([`summary`](Self::summary), [`trajectory`](Self::trajectory), …) describe
+/// the episode so far; they stay valid after it ends, until the next `reset`.
 #[derive(Debug, Clone)]
 pub struct TMaze {
     config: TaskConfig,
