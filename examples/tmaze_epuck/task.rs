@@ -924,6 +924,16 @@ mod tests {
         env.step(1, &mut rng, &mut obs).unwrap();
         env.step(1, &mut rng, &mut obs).unwrap();
         assert_eq!(env.trajectory().len(), 1 + 2 * 11);
+        // The trajectory buffer is allocated once for the longest episode and reused.
+        let buffer = env.trajectory().as_ptr();
+        for _ in 0..20 {
+            env.reset(&mut rng, &mut obs).unwrap();
+            while env
+                .step(1, &mut rng, &mut obs)
+                .is_ok_and(|s| !s.status.is_done())
+            {}
+            assert_eq!(env.trajectory().as_ptr(), buffer);
+        }
         let off = TMaze::new(TaskConfig {
             trajectory: TrajectoryRecording::Off,
             ..TaskConfig::default()
