@@ -6,17 +6,20 @@
 //! cargo run --release --example tmaze_epuck            # the paper: 2 conditions × 10 runs × 330 000 decisions
 //! cargo run --release --example tmaze_epuck -- --quick # a short run, seconds
 //! cargo run --release --example tmaze_epuck -- --help
+//! cargo run --release --example tmaze_epuck -- --check bfs   # the task is solvable in 24–26 decisions
 //! ```
 //!
 //! Writes `goals.csv`, `episodes.csv`, `summary.json`, `fig5.svg`,
 //! `fig6_trajectories.svg` and `fig6_pca.svg` into `--out` (default `target/tmaze_epuck`).
 
 mod arena;
+mod bfs;
 mod epuck;
 mod experiment;
 mod output;
 mod plots;
 mod task;
+mod tools;
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -93,6 +96,20 @@ struct Cli {
     /// No progress bar
     #[arg(long)]
     quiet: bool,
+    /// Instead of learning: check the simulation (scripted controller per cue, solvability
+    /// search, or the cost of one environment decision)
+    #[arg(long, value_enum)]
+    check: Option<Check>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Check {
+    /// A fixed action sequence per cue, noise off and on
+    Scripted,
+    /// Breadth-first search for the shortest successful episodes (noise off)
+    Bfs,
+    /// Nanoseconds per environment decision under a random policy
+    BenchEnv,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -320,6 +337,20 @@ fn execute(cli: &Cli) -> Result<String, String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Some(check) = cli.check {
+        let result = match check {
+            Check::Scripted => tools::scripted(),
+            Check::Bfs => tools::search(),
+            Check::BenchEnv => tools::bench(),
+        };
+        return match result {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     match execute(&cli) {
         Ok(table) => {
             println!("{table}");
