@@ -12,12 +12,17 @@
 //! Writes `goals.csv`, `episodes.csv`, `summary.json`, `fig5.svg`,
 //! `fig6_trajectories.svg` and `fig6_pca.svg` into `--out` (default `target/tmaze_epuck`).
 
+// The simulation modules offer a little more than the driver uses (accessors the tests and
+// the checks use); they are the task's API, not dead weight.
+#[allow(dead_code)]
 mod arena;
 mod bfs;
+#[allow(dead_code)]
 mod epuck;
 mod experiment;
 mod output;
 mod plots;
+#[allow(dead_code)]
 mod task;
 mod tools;
 

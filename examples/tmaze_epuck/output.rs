@@ -95,6 +95,8 @@ pub struct ConditionStats {
     /// Mean wall time per run, s.
     pub wall_per_run: f64,
     pub greedy_per_run: Vec<[f64; 2]>,
+    /// Per run: seed, wall time and time spent refitting, s.
+    pub timing_per_run: Vec<(u64, f64, f64)>,
 }
 
 pub fn condition_stats(conditions: &[Condition], results: &[RunResult]) -> Vec<ConditionStats> {
@@ -116,6 +118,7 @@ pub fn condition_stats(conditions: &[Condition], results: &[RunResult]) -> Vec<C
                 wall_per_run: rs.iter().map(|r| r.wall.as_secs_f64()).sum::<f64>()
                     / rs.len() as f64,
                 greedy_per_run: rs.iter().map(|r| r.greedy_success).collect(),
+                timing_per_run: rs.iter().map(|r| (r.seed, r.wall.as_secs_f64(), r.refit_time.as_secs_f64())).collect(),
             }
         })
         .collect()
@@ -142,6 +145,7 @@ pub fn write_summary(
                 "greedy_success_per_run": s.greedy_per_run.iter().map(|g| json!({"left": g[0], "right": g[1]})).collect::<Vec<_>>(),
                 "final_goals_per_2000": {"left": pair(s.final_goals[0]), "right": pair(s.final_goals[1])},
                 "wall_seconds_per_run": s.wall_per_run,
+                "runs_detail": s.timing_per_run.iter().map(|&(seed, wall, refit)| json!({"seed": seed, "wall_seconds": wall, "refit_seconds": refit})).collect::<Vec<_>>(),
             }),
         );
     }

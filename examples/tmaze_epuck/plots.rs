@@ -10,6 +10,7 @@ use plotters::prelude::*;
 use crate::arena::{Arena, Rect, Side};
 use crate::experiment::{BIN, Condition, RunResult, STAGES, StateTrace};
 use crate::output::mean_std;
+use crate::task::Outcome;
 
 type PlotResult = Result<(), Box<dyn std::error::Error>>;
 
@@ -173,12 +174,22 @@ pub fn fig6_trajectories(
                     t.path.iter().map(|p| (p.x, p.y)),
                     colour.stroke_width(1),
                 ))?;
+                // Success ends in a dot, a crash in a cross, a time-out in a ring.
                 if let Some(end) = t.path.last() {
-                    chart.draw_series(std::iter::once(Circle::new(
-                        (end.x, end.y),
-                        3,
-                        colour.filled(),
-                    )))?;
+                    let at = (end.x, end.y);
+                    match t.outcome {
+                        Outcome::Success => {
+                            chart.draw_series(std::iter::once(Circle::new(at, 3, colour.filled())))?
+                        }
+                        Outcome::Collision => chart.draw_series(std::iter::once(Cross::new(
+                            at,
+                            4,
+                            colour.stroke_width(2),
+                        )))?,
+                        Outcome::Timeout | Outcome::WrongSide => chart.draw_series(
+                            std::iter::once(Circle::new(at, 4, colour.stroke_width(1))),
+                        )?,
+                    };
                 }
             }
         }
