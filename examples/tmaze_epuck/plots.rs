@@ -63,6 +63,8 @@ pub fn fig5(path: &Path, conditions: &[Condition], results: &[RunResult]) -> Plo
             .configure_mesh()
             .x_desc("decisions")
             .y_desc("goals")
+            .x_label_formatter(&|x| format!("{}k", (x / 1000.0).round()))
+            .y_label_formatter(&|y| format!("{y:.0}"))
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
         for (cue, side) in [(0usize, Side::Left), (1, Side::Right)] {
@@ -243,7 +245,7 @@ pub fn fig6_pca(path: &Path, condition: Condition, trace: &StateTrace) -> PlotRe
         let caption = if k < 3 {
             format!("PC{} ({:.1} % of variance)", k + 1, 100.0 * explained[k])
         } else {
-            "robot x (solid), y (dashed), cm".to_string()
+            "robot x (thick), y (thin), cm".to_string()
         };
         let mut chart = ChartBuilder::on(panel)
             .caption(caption, ("sans-serif", 13))
