@@ -1,1 +1,150 @@
-fn main() {}
+//! Readout benchmarks at the paper's size: n = 400 features (+ intercept), 1 output.
+//!
+//! Run: `cargo bench --bench readout -- --warm-up-time 1 --measurement-time 3`
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use rand::RngExt;
+use resq::{NormalEquations, Ridge, Solver};
+use std::hint::black_box;
+
+const N: usize = 400;
+const WINDOW: usize = 50_000;
+const SLIDE: usize = 1_500;
+
+fn random_rows(rows: usize, seed: u64) -> (Vec<f64>, Vec<f64>) {
+    let mut rng = resq::seeded_rng(seed);
+    let xs: Vec<f64> = (0..rows * N).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let ys: Vec<f64> = (0..rows).map(|_| rng.random_range(-40.0..0.0)).collect();
+    (xs, ys)
+}
+
+fn accumulate(c: &mut Criterion) {
+    let (xs, ys) = random_rows(WINDOW, 1);
+    let xs32: Vec<f32> = xs.iter().map(|&v| v as f32).collect();
+    let mut group = c.benchmark_group("readout/accumulate");
+    group.sample_size(10);
+    let id = format!("{WINDOW}x{N}/f64");
+    group.bench_function(BenchmarkId::from_parameter(id), |b| {
+        b.iter(|| {
+            let mut eq = NormalEquations::new(N, 1).unwrap();
+            eq.add_batch(black_box(&xs), &ys).unwrap();
+            eq
+        })
+    });
+    let id = format!("{WINDOW}x{N}/f32");
+    group.bench_function(BenchmarkId::from_parameter(id), |b| {
+        b.iter(|| {
+            let mut eq = NormalEquations::new(N, 1).unwrap();
+            eq.add_batch(black_box(&xs32), &ys).unwrap();
+            eq
+        })
+    });
+    group.finish();
+}
+
+fn sliding_window(c: &mut Criterion) {
+    // A pool of batches used as a ring: the window holds WINDOW_BATCHES consecutive
+    // batches; each refit adds the next one, removes the oldest and solves.
+    const POOL: usize = 40;
+    const WINDOW_BATCHES: usize = 33; // 33 × 1 500 = 49 500 ≈ the paper's 50 000
+    let (xs, ys) = random_rows(POOL * SLIDE, 2);
+    let xs32: Vec<f32> = xs.iter().map(|&v| v as f32).collect();
+    let batch = |i: usize| {
+        let i = i % POOL;
+        (
+            &xs32[i * SLIDE * N..(i + 1) * SLIDE * N],
+            &ys[i * SLIDE..(i + 1) * SLIDE],
+        )
+    };
+    let ridge = Ridge::default();
+    let mut eq = NormalEquations::new(N, 1).unwrap();
+    for i in 0..WINDOW_BATCHES {
+        let (x, y) = batch(i);
+        eq.add_batch(x, y).unwrap();
+    }
+    let mut oldest = 0;
+    let mut group = c.benchmark_group("readout/sliding_refit");
+    group.sample_size(20);
+    let id = format!("window={}/slide={SLIDE}/n={N}/f32", WINDOW_BATCHES * SLIDE);
+    group.bench_function(BenchmarkId::from_parameter(id), |b| {
+        b.iter(|| {
+            let (x, y) = batch(oldest + WINDOW_BATCHES);
+            eq.add_batch(x, y).unwrap();
+            let (x, y) = batch(oldest);
+            eq.remove_batch(x, y).unwrap();
+            oldest += 1;
+            eq.solve(&ridge).unwrap()
+        })
+    });
+    group.finish();
+}
+
+fn solve(c: &mut Criterion) {
+    let (xs, ys) = random_rows(4 * N, 3);
+    let mut eq = NormalEquations::new(N, 1).unwrap();
+    eq.add_batch(&xs, &ys).unwrap();
+    let mut group = c.benchmark_group("readout/solve");
+    group.sample_size(30);
+    let cases = [
+        ("cholesky", Solver::Cholesky),
+        (
+            "pseudo_inverse",
+            Solver::PseudoInverse {
+                rcond: Solver::DEFAULT_RCOND,
+            },
+        ),
+    ];
+    for (name, solver) in cases {
+        let ridge = Ridge {
+            solver,
+            ..Ridge::default()
+        };
+        let id = format!("{}x{}/{name}", N + 1, N + 1);
+        group.bench_function(BenchmarkId::from_parameter(id), |b| {
+            b.iter(|| eq.solve(black_box(&ridge)).unwrap())
+        });
+    }
+    group.finish();
+}
+
+fn predict(c: &mut Criterion) {
+    let (xs, ys) = random_rows(2 * N, 4);
+    let mut eq = NormalEquations::new(N, 1).unwrap();
+    eq.add_batch(&xs, &ys).unwrap();
+    let readout = eq.solve(&Ridge::default()).unwrap();
+    let x = &xs[..N];
+    let mut group = c.benchmark_group("readout/score");
+    group.bench_function(BenchmarkId::from_parameter(format!("n={N}")), |b| {
+        b.iter(|| readout.score(0, black_box(x)))
+    });
+    group.finish();
+}
+
+/// The sliding-window refit, as a one-off: the incremental update vs rebuilding XᵀX
+/// from the whole window, to show what removal buys.
+fn rebuild_refit(c: &mut Criterion) {
+    let (xs, ys) = random_rows(WINDOW, 5);
+    let xs32: Vec<f32> = xs.iter().map(|&v| v as f32).collect();
+    let ridge = Ridge::default();
+    let mut group = c.benchmark_group("readout/rebuild_refit");
+    group.sample_size(10);
+    let id = format!("window={WINDOW}/n={N}/f32");
+    group.bench_function(BenchmarkId::from_parameter(id), |b| {
+        b.iter(|| {
+            let mut eq = NormalEquations::new(N, 1).unwrap();
+            eq.add_batch(black_box(&xs32), &ys).unwrap();
+            eq.solve(&ridge).unwrap()
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    accumulate,
+    sliding_window,
+    solve,
+    predict,
+    rebuild_refit
+);
+criterion_main!(benches);

@@ -1,34 +1,235 @@
-//! STUB — the contract for issue 3. The readout helper replaces the bodies; the public
-//! signatures below are relied on by `fitted_q` and the example and must stay.
-#![allow(missing_docs, unused_variables, dead_code)]
+//! Linear readouts fitted by ridge regression on streaming normal equations, paper
+//! eq. (7)–(8).
+//!
+//! Three types, one per stage:
+//!
+//! - [`Ridge`] — the fitting configuration (λ, intercept, solver);
+//! - [`NormalEquations`] — the O(n²)-memory accumulator of `MᵀM` and `MᵀY`, to which
+//!   samples are added, from which they can be **removed** exactly (sliding windows), and
+//!   which can be merged (parallel accumulation);
+//! - [`Readout`] — the fitted map `y = W_out x + b_out` returned by
+//!   [`NormalEquations::solve`].
+//!
+//! ```
+//! use resq::{NormalEquations, Ridge};
+//! // y = 2 x0 - x1 + 0.5, observed without noise.
+//! let mut eq = NormalEquations::new(2, 1)?;
+//! for (x0, x1) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 2.0)] {
+//!     eq.add(&[x0, x1], &[2.0 * x0 - x1 + 0.5])?;
+//! }
+//! let readout = eq.solve(&Ridge::least_squares())?;
+//! assert!((readout.weights()[0] - 2.0).abs() < 1e-12);
+//! assert!((readout.intercept()[0] - 0.5).abs() < 1e-12);
+//! assert!((readout.predict_scalar(&[3.0, 1.0])? - 5.5).abs() < 1e-12);
+//! # Ok::<(), resq::Error>(())
+//! ```
 
+use crate::Error;
 use crate::Result;
+use crate::error::{check_finite, check_len};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 
+/// How the regularized normal equations `(MᵀM + λI) W = MᵀY` are solved.
+///
+/// ```
+/// use resq::{Ridge, Solver};
+/// let ridge = Ridge { solver: Solver::PseudoInverse { rcond: 1e-10 }, ..Ridge::default() };
+/// assert!(ridge.validate().is_ok());
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Solver {
+    /// Cholesky factorization (faer LLᵀ), O(n³/3). If the system is not numerically
+    /// positive definite (a non-positive pivot, or pivots spanning more than `1/(n·ε)`),
+    /// [`NormalEquations::solve`] returns [`Error::Singular`].
     Cholesky,
-    PseudoInverse { rcond: f64 },
-    CholeskyOrPseudoInverse { rcond: f64 },
+    /// Eigen-based pseudo-inverse of the symmetric system (the paper's eq. (8)), O(n³)
+    /// with a larger constant (≈ 10× Cholesky): eigenvalues below `rcond · λ_max` are
+    /// treated as zero, giving the minimum-norm solution of the normal equations.
+    PseudoInverse {
+        /// Relative eigenvalue cutoff, in (0, 1).
+        rcond: f64,
+    },
+    /// Cholesky, falling back to [`Solver::PseudoInverse`] with this cutoff when the
+    /// system is not positive definite. [`Readout::diagnostics`] tells which one ran.
+    CholeskyOrPseudoInverse {
+        /// Relative eigenvalue cutoff of the fallback, in (0, 1).
+        rcond: f64,
+    },
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Ridge {
-    pub lambda: f64,
-    pub fit_intercept: bool,
-    pub solver: Solver,
-}
+impl Solver {
+    /// The default relative eigenvalue cutoff, `1e-12`: above the rounding noise of a
+    /// Gram matrix built in f64 (≈ n·ε·λ_max), far below any eigenvalue that carries data.
+    ///
+    /// ```
+    /// assert_eq!(resq::Solver::DEFAULT_RCOND, 1e-12);
+    /// ```
+    pub const DEFAULT_RCOND: f64 = 1e-12;
 
-impl Ridge {
-    pub fn validate(&self) -> Result<()> {
-        todo!()
+    /// The relative cutoff of the pseudo-inverse, if this solver can use one.
+    ///
+    /// ```
+    /// use resq::Solver;
+    /// assert_eq!(Solver::Cholesky.rcond(), None);
+    /// assert_eq!(Solver::PseudoInverse { rcond: 1e-9 }.rcond(), Some(1e-9));
+    /// ```
+    pub fn rcond(&self) -> Option<f64> {
+        match *self {
+            Solver::Cholesky => None,
+            Solver::PseudoInverse { rcond } | Solver::CholeskyOrPseudoInverse { rcond } => {
+                Some(rcond)
+            }
+        }
     }
 }
 
-/// Sealed: f32 and f64 rows can be accumulated.
+/// Ridge-regression configuration: minimizes `Σ w_t ‖y_t − W x_t − b‖² + λ ‖W‖²_F`.
+///
+/// | field | default | range | meaning |
+/// |---|---|---|---|
+/// | `lambda` | `1e-6` | `≥ 0`, finite | ridge penalty λ on the weights (absolute, not scaled by the sample count); `0` is plain least squares |
+/// | `fit_intercept` | `true` | — | fit an unpenalized bias `b` (the paper's column of 1's in `M`) |
+/// | `solver` | `CholeskyOrPseudoInverse { rcond: 1e-12 }` | `rcond ∈ (0, 1)` | how the system is solved, see [`Solver`] |
+///
+/// **The intercept is not penalized**: the accumulator keeps the augmented Gram matrix of
+/// `[x, 1]`, and λ is added to the diagonal of the `x` block only — the intercept's
+/// row/column is left out of `λI`. This is algebraically the same as centring the data.
+///
+/// Why this default: reservoir states are strongly collinear, so a tiny λ (negligible
+/// next to Gram diagonals of O(samples · state²)) keeps the system positive definite
+/// without measurably biasing the fit; the intercept is on because neither states nor
+/// returns are centred; and a degenerate window (e.g. a unit that never varies) then
+/// gives the minimum-norm answer instead of an error — reported in
+/// [`Readout::diagnostics`].
+///
+/// ```
+/// use resq::Ridge;
+/// let ridge = Ridge { lambda: 1e-3, ..Ridge::default() };
+/// ridge.validate()?;
+/// assert!(Ridge { lambda: -1.0, ..ridge }.validate().is_err());
+/// # Ok::<(), resq::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(try_from = "RidgeMirror"))]
+pub struct Ridge {
+    /// Ridge penalty λ ≥ 0 on the weights (not on the intercept).
+    pub lambda: f64,
+    /// Whether to fit an (unpenalized) intercept.
+    pub fit_intercept: bool,
+    /// How to solve the normal equations.
+    pub solver: Solver,
+}
+
+impl Default for Ridge {
+    /// `λ = 1e-6`, intercept, Cholesky with pseudo-inverse fallback (see the table on
+    /// [`Ridge`]).
+    ///
+    /// ```
+    /// let ridge = resq::Ridge::default();
+    /// assert_eq!(ridge.lambda, 1e-6);
+    /// assert!(ridge.fit_intercept);
+    /// ```
+    fn default() -> Self {
+        Ridge {
+            lambda: 1e-6,
+            fit_intercept: true,
+            solver: Solver::CholeskyOrPseudoInverse {
+                rcond: Solver::DEFAULT_RCOND,
+            },
+        }
+    }
+}
+
+impl Ridge {
+    /// The paper's plain least squares, eq. (8): `λ = 0`, intercept (the column of 1's
+    /// in `M`), Cholesky with the pseudo-inverse as fallback for a singular `MᵀM`.
+    ///
+    /// ```
+    /// let ls = resq::Ridge::least_squares();
+    /// assert_eq!(ls.lambda, 0.0);
+    /// assert!(ls.fit_intercept);
+    /// ```
+    pub fn least_squares() -> Self {
+        Ridge {
+            lambda: 0.0,
+            ..Ridge::default()
+        }
+    }
+
+    /// Checks every field against the ranges of the table on [`Ridge`].
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `lambda` or `rcond`.
+    ///
+    /// ```
+    /// use resq::{Ridge, Solver};
+    /// assert!(Ridge::default().validate().is_ok());
+    /// let bad = Ridge { solver: Solver::PseudoInverse { rcond: 0.0 }, ..Ridge::default() };
+    /// assert!(bad.validate().is_err());
+    /// ```
+    pub fn validate(&self) -> Result<()> {
+        if !(self.lambda.is_finite() && self.lambda >= 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "lambda",
+                value: self.lambda.to_string(),
+                expected: "finite and >= 0",
+            });
+        }
+        if let Some(rcond) = self.solver.rcond()
+            && !(rcond > 0.0 && rcond < 1.0)
+        {
+            return Err(Error::InvalidParameter {
+                name: "rcond",
+                value: rcond.to_string(),
+                expected: "in (0, 1)",
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(feature = "serde")]
+#[derive(serde::Deserialize)]
+struct RidgeMirror {
+    lambda: f64,
+    fit_intercept: bool,
+    solver: Solver,
+}
+
+#[cfg(feature = "serde")]
+impl TryFrom<RidgeMirror> for Ridge {
+    type Error = Error;
+    fn try_from(m: RidgeMirror) -> Result<Self> {
+        let ridge = Ridge {
+            lambda: m.lambda,
+            fit_intercept: m.fit_intercept,
+            solver: m.solver,
+        };
+        ridge.validate()?;
+        Ok(ridge)
+    }
+}
+
+/// Element types whose rows [`NormalEquations`] accumulates: `f32` and `f64` (sealed).
+/// Sums are always kept in f64.
+///
+/// ```
+/// use resq::readout::Element;
+/// assert_eq!(1.5f32.to_f64(), 1.5);
+/// assert!(!f64::NAN.is_finite_value());
+/// ```
 pub trait Element: Copy + Send + Sync + 'static + private::Sealed {
+    /// Widens to f64 (exact for f32).
     fn to_f64(self) -> f64;
+    /// Whether the value is neither NaN nor infinite.
+    fn is_finite_value(self) -> bool {
+        self.to_f64().is_finite()
+    }
 }
 impl Element for f32 {
     fn to_f64(self) -> f64 {
@@ -46,83 +247,1249 @@ mod private {
     impl Sealed for f64 {}
 }
 
-#[derive(Debug, Clone)]
-pub struct NormalEquations {}
-
-impl NormalEquations {
-    pub fn new(n_features: usize, n_outputs: usize) -> Result<Self> {
-        todo!()
-    }
-    pub fn n_features(&self) -> usize {
-        todo!()
-    }
-    pub fn n_outputs(&self) -> usize {
-        todo!()
-    }
-    pub fn samples(&self) -> usize {
-        todo!()
-    }
-    pub fn add(&mut self, x: &[f64], y: &[f64]) -> Result<()> {
-        todo!()
-    }
-    pub fn add_weighted(&mut self, x: &[f64], y: &[f64], weight: f64) -> Result<()> {
-        todo!()
-    }
-    pub fn remove(&mut self, x: &[f64], y: &[f64]) -> Result<()> {
-        todo!()
-    }
-    pub fn add_batch<T: Element>(&mut self, xs: &[T], ys: &[f64]) -> Result<()> {
-        todo!()
-    }
-    pub fn remove_batch<T: Element>(&mut self, xs: &[T], ys: &[f64]) -> Result<()> {
-        todo!()
-    }
-    pub fn merge(&mut self, other: &NormalEquations) -> Result<()> {
-        todo!()
-    }
-    pub fn clear(&mut self) {
-        todo!()
-    }
-    pub fn solve(&self, ridge: &Ridge) -> Result<Readout> {
-        todo!()
+fn check_finite_elements<T: Element>(what: &'static str, values: &[T]) -> Result<()> {
+    match values.iter().position(|v| !v.is_finite_value()) {
+        Some(index) => Err(Error::NotFinite { what, index }),
+        None => Ok(()),
     }
 }
 
+/// [`Error::InvalidParameter`] unless both sizes are at least 1.
+fn check_sizes(n_features: usize, n_outputs: usize) -> Result<()> {
+    for (name, value) in [("n_features", n_features), ("n_outputs", n_outputs)] {
+        if value == 0 {
+            return Err(Error::InvalidParameter {
+                name,
+                value: value.to_string(),
+                expected: ">= 1",
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Error-free sum: `a + b = s + e` exactly (Knuth's TwoSum, no magnitude precondition).
+#[inline(always)]
+fn two_sum(a: f64, b: f64) -> (f64, f64) {
+    let s = a + b;
+    let bb = s - a;
+    (s, (a - (s - bb)) + (b - bb))
+}
+
+/// A vector of double-double running sums `hi + lo` (`|lo| ≤ ulp(hi)/2`).
+///
+/// Adding `t` costs two TwoSums; the value is exact up to ≈ ε²·|sum| per operation, so
+/// removing exactly what was added returns to the same value (up to ε² residue).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Readout {}
+struct CompensatedSums {
+    hi: Vec<f64>,
+    lo: Vec<f64>,
+}
+
+impl CompensatedSums {
+    fn zeros(len: usize) -> Self {
+        CompensatedSums {
+            hi: vec![0.0; len],
+            lo: vec![0.0; len],
+        }
+    }
+
+    fn clear(&mut self) {
+        self.hi.fill(0.0);
+        self.lo.fill(0.0);
+    }
+
+    /// Adds `sign · values` to the sums at `offset..offset + values.len()`.
+    /// `sign` is ±1, so the negation is exact.
+    #[inline]
+    fn fold(&mut self, offset: usize, values: &[f64], sign: f64) {
+        let hi = &mut self.hi[offset..offset + values.len()];
+        let lo = &mut self.lo[offset..offset + values.len()];
+        for ((h, l), &v) in hi.iter_mut().zip(lo.iter_mut()).zip(values) {
+            let (s, e) = two_sum(*h, sign * v);
+            let (s2, e2) = two_sum(s, *l + e);
+            *h = s2;
+            *l = e2;
+        }
+    }
+
+    /// Adds another double-double vector's entries (`hi` and `lo` separately).
+    fn fold_compensated(&mut self, offset: usize, other: &CompensatedSums, len: usize) {
+        self.fold(offset, &other.hi[offset..offset + len], 1.0);
+        self.fold(offset, &other.lo[offset..offset + len], 1.0);
+    }
+
+    #[inline]
+    fn value(&self, i: usize) -> f64 {
+        self.hi[i] + self.lo[i]
+    }
+}
+
+/// Reusable buffers for batch updates (not part of the accumulator's value).
+#[derive(Debug, Clone, Default)]
+struct Workspace {
+    /// A chunk of rows as a column-major `(n+1) × k` matrix, last row = 1.
+    packed: Vec<f64>,
+    /// The same chunk with column `t` scaled by `w_t` (weighted updates only).
+    packed_weighted: Vec<f64>,
+    /// The batch's own Gram matrix (lower triangle), `(n+1) × (n+1)` column-major.
+    gram: Vec<f64>,
+    /// The batch's `MᵀY`, `(n+1) × n_outputs` column-major.
+    rhs: Vec<f64>,
+}
+
+/// Rows per matmul chunk: bounds the packed buffer to ≈ 6.6 MB at n = 400 while keeping
+/// each product large enough for full gemm efficiency.
+const CHUNK_ROWS: usize = 2048;
+
+/// Streaming normal equations of a linear least-squares problem: running sums of the
+/// augmented Gram matrix `MᵀM` (lower triangle only) and of `MᵀY`, with
+/// `M = [x_t, 1]` row-wise, in f64. Memory O((n+1)² + (n+1)·n_o) however many samples
+/// stream through.
+///
+/// The `1` column means the sums the intercept needs (`Σ w_t`, `Σ w_t x_t`, `Σ w_t y_t`)
+/// are always kept, so [`Ridge::fit_intercept`] is chosen at [`solve`](Self::solve) time.
+///
+/// **Costs.** A batch of k rows costs O(k·(n+1)²/2) flops, done by one triangular faer
+/// matmul per chunk of ≤ 2048 rows (only the lower triangle is computed), plus O((n+1)²)
+/// to fold the batch into the running sums. A single [`add`](Self::add) is O(n²).
+/// [`solve`](Self::solve) is O(n³) (Cholesky: n³/3).
+///
+/// **Drift policy (add/remove for ever).** Each batch's own Gram matrix and `MᵀY` are
+/// computed by matmul in plain f64 and then folded into the running sums with
+/// compensated (double-double, TwoSum) summation, so the running sums carry no
+/// accumulated rounding of their own: their error stays at ≈ ε² relative per
+/// operation, i.e. it cannot grow over any practical run. The only other rounding is
+/// each batch's matmul error (≈ k·ε relative to that batch); faer's sequential matmul is
+/// deterministic, so removing a batch with the **same rows in the same grouping** as it
+/// was added cancels that error exactly and the window's sums are those of a fresh
+/// accumulation. Removing in a different grouping leaves a per-batch residue that adds
+/// up like a random walk (≈ √batches · k · ε). Finally, when the sample count returns to
+/// zero the sums are reset to exact zeros.
+///
+/// **Bad input** (wrong lengths, NaN/∞, negative weights, removing more samples than
+/// were added) returns a typed [`Error`] and leaves the accumulator unchanged: every
+/// check runs before anything is mutated.
+///
+/// ```
+/// use resq::{NormalEquations, Ridge};
+/// let mut eq = NormalEquations::new(3, 1)?;
+/// // A batch of 2 rows, row-major, f32 states (sums are still f64).
+/// let xs: [f32; 6] = [1.0, 0.0, 2.0, 0.5, 1.0, -1.0];
+/// eq.add_batch(&xs, &[1.0, 2.0])?;
+/// eq.remove_batch(&xs[3..], &[2.0])?; // the window slides
+/// assert_eq!(eq.samples(), 1);
+/// # Ok::<(), resq::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct NormalEquations {
+    n_features: usize,
+    n_outputs: usize,
+    samples: usize,
+    /// Augmented Gram matrix, `(n+1) × (n+1)` column-major, lower triangle used.
+    gram: CompensatedSums,
+    /// Augmented `MᵀY`, `(n+1) × n_outputs` column-major.
+    rhs: CompensatedSums,
+    work: Workspace,
+}
+
+/// Which rows a batch update takes, validated.
+struct Batch<'a, T> {
+    xs: &'a [T],
+    ys: &'a [f64],
+    weights: Option<&'a [f64]>,
+    rows: usize,
+}
+
+impl NormalEquations {
+    /// An empty accumulator for `n_features` inputs and `n_outputs` outputs.
+    /// Allocates O((n+1)²).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] if either size is 0.
+    ///
+    /// ```
+    /// let eq = resq::NormalEquations::new(400, 1)?;
+    /// assert_eq!((eq.n_features(), eq.n_outputs(), eq.samples()), (400, 1, 0));
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn new(n_features: usize, n_outputs: usize) -> Result<Self> {
+        check_sizes(n_features, n_outputs)?;
+        let m = n_features + 1;
+        Ok(NormalEquations {
+            n_features,
+            n_outputs,
+            samples: 0,
+            gram: CompensatedSums::zeros(m * m),
+            rhs: CompensatedSums::zeros(m * n_outputs),
+            work: Workspace::default(),
+        })
+    }
+
+    /// Number of features (inputs) n.
+    ///
+    /// ```
+    /// assert_eq!(resq::NormalEquations::new(4, 2)?.n_features(), 4);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn n_features(&self) -> usize {
+        self.n_features
+    }
+
+    /// Number of outputs n_o.
+    ///
+    /// ```
+    /// assert_eq!(resq::NormalEquations::new(4, 2)?.n_outputs(), 2);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn n_outputs(&self) -> usize {
+        self.n_outputs
+    }
+
+    /// Number of samples currently accumulated (added minus removed).
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// eq.add(&[1.0], &[2.0])?;
+    /// assert_eq!(eq.samples(), 1);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Sum of the sample weights currently accumulated (equals [`samples`](Self::samples)
+    /// when no weights were given).
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// eq.add_weighted(&[1.0], &[2.0], 0.25)?;
+    /// assert_eq!(eq.total_weight(), 0.25);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn total_weight(&self) -> f64 {
+        let m = self.n_features + 1;
+        self.gram.value(m * m - 1)
+    }
+
+    /// Adds one sample `(x, y)` with weight 1. O(n²).
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] for wrong lengths, [`Error::NotFinite`] for NaN/∞;
+    /// the accumulator is then unchanged.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(2, 1)?;
+    /// eq.add(&[0.5, -1.0], &[3.0])?;
+    /// assert!(eq.add(&[0.5], &[3.0]).is_err());
+    /// assert_eq!(eq.samples(), 1);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn add(&mut self, x: &[f64], y: &[f64]) -> Result<()> {
+        self.update(x, y, None, 1.0)
+    }
+
+    /// Adds one sample with weight `weight` (a weight of 2 counts like the sample twice,
+    /// but [`samples`](Self::samples) grows by 1). O(n²).
+    ///
+    /// # Errors
+    /// As [`add`](Self::add), plus [`Error::InvalidParameter`] if `weight` is not finite
+    /// and > 0.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// eq.add_weighted(&[1.0], &[1.0], 2.0)?;
+    /// assert!(eq.add_weighted(&[1.0], &[1.0], -1.0).is_err());
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn add_weighted(&mut self, x: &[f64], y: &[f64], weight: f64) -> Result<()> {
+        self.update(x, y, Some(&[weight]), 1.0)
+    }
+
+    /// Removes one sample previously added with [`add`](Self::add) (or in a batch).
+    /// O(n²).
+    ///
+    /// # Errors
+    /// As [`add`](Self::add), plus [`Error::NotEnoughSamples`] if the accumulator is
+    /// empty; the accumulator is then unchanged.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// eq.add(&[1.0], &[1.0])?;
+    /// eq.remove(&[1.0], &[1.0])?;
+    /// assert!(eq.remove(&[1.0], &[1.0]).is_err());
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn remove(&mut self, x: &[f64], y: &[f64]) -> Result<()> {
+        self.update(x, y, None, -1.0)
+    }
+
+    /// Removes one sample previously added with weight `weight`. O(n²).
+    ///
+    /// # Errors
+    /// As [`remove`](Self::remove), plus [`Error::InvalidParameter`] if `weight` is not
+    /// finite and > 0, or exceeds the accumulated total weight.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// eq.add_weighted(&[1.0], &[1.0], 0.5)?;
+    /// eq.remove_weighted(&[1.0], &[1.0], 0.5)?;
+    /// assert_eq!(eq.total_weight(), 0.0);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn remove_weighted(&mut self, x: &[f64], y: &[f64], weight: f64) -> Result<()> {
+        self.update(x, y, Some(&[weight]), -1.0)
+    }
+
+    /// Adds k samples: `xs` row-major k × n_features (f32 or f64), `ys` row-major
+    /// k × n_outputs. One rank-k triangular matmul per chunk of ≤ 2048 rows,
+    /// O(k·(n+1)²/2) flops, sums in f64.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if `xs.len()` is not a multiple of n_features or `ys`
+    /// does not have k × n_outputs values; [`Error::NotFinite`] for NaN/∞ (index into
+    /// the slice that holds it). The accumulator is then unchanged.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(2, 1)?;
+    /// eq.add_batch(&[1.0f32, 2.0, 3.0, 4.0], &[1.0, 0.0])?;
+    /// assert_eq!(eq.samples(), 2);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn add_batch<T: Element>(&mut self, xs: &[T], ys: &[f64]) -> Result<()> {
+        let batch = self.check_batch(xs, ys, None)?;
+        self.apply(batch, 1.0);
+        Ok(())
+    }
+
+    /// Adds k weighted samples (`weights` has k finite values > 0). Cost as
+    /// [`add_batch`](Self::add_batch).
+    ///
+    /// # Errors
+    /// As [`add_batch`](Self::add_batch), plus [`Error::DimensionMismatch`] /
+    /// [`Error::InvalidParameter`] for the weights.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// eq.add_batch_weighted(&[1.0, 2.0], &[1.0, 2.0], &[0.5, 1.5])?;
+    /// assert_eq!(eq.total_weight(), 2.0);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn add_batch_weighted<T: Element>(
+        &mut self,
+        xs: &[T],
+        ys: &[f64],
+        weights: &[f64],
+    ) -> Result<()> {
+        let batch = self.check_batch(xs, ys, Some(weights))?;
+        self.apply(batch, 1.0);
+        Ok(())
+    }
+
+    /// Removes k samples previously added (same layout as [`add_batch`](Self::add_batch)).
+    /// Removing the same rows in the same batches as they were added cancels exactly
+    /// (see the drift policy on [`NormalEquations`]). Cost as `add_batch`.
+    ///
+    /// # Errors
+    /// As [`add_batch`](Self::add_batch), plus [`Error::NotEnoughSamples`] if k exceeds
+    /// [`samples`](Self::samples); the accumulator is then unchanged.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// eq.add_batch(&[1.0, 2.0], &[1.0, 2.0])?;
+    /// eq.remove_batch(&[1.0, 2.0], &[1.0, 2.0])?;
+    /// assert_eq!(eq.samples(), 0);
+    /// assert!(eq.remove_batch(&[1.0], &[1.0]).is_err());
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn remove_batch<T: Element>(&mut self, xs: &[T], ys: &[f64]) -> Result<()> {
+        let batch = self.check_batch(xs, ys, None)?;
+        self.check_removable(&batch)?;
+        self.apply(batch, -1.0);
+        Ok(())
+    }
+
+    /// Removes k weighted samples previously added with these weights.
+    ///
+    /// # Errors
+    /// As [`remove_batch`](Self::remove_batch) and
+    /// [`add_batch_weighted`](Self::add_batch_weighted).
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// eq.add_batch_weighted(&[1.0, 2.0], &[1.0, 2.0], &[0.5, 1.5])?;
+    /// eq.remove_batch_weighted(&[2.0], &[2.0], &[1.5])?;
+    /// assert_eq!(eq.total_weight(), 0.5);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn remove_batch_weighted<T: Element>(
+        &mut self,
+        xs: &[T],
+        ys: &[f64],
+        weights: &[f64],
+    ) -> Result<()> {
+        let batch = self.check_batch(xs, ys, Some(weights))?;
+        self.check_removable(&batch)?;
+        self.apply(batch, -1.0);
+        Ok(())
+    }
+
+    /// Adds everything accumulated in `other` (e.g. built on another thread). O(n²).
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if the sizes differ; `self` is then unchanged.
+    ///
+    /// ```
+    /// let mut a = resq::NormalEquations::new(1, 1)?;
+    /// let mut b = resq::NormalEquations::new(1, 1)?;
+    /// a.add(&[1.0], &[1.0])?;
+    /// b.add(&[2.0], &[2.0])?;
+    /// a.merge(&b)?;
+    /// assert_eq!(a.samples(), 2);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn merge(&mut self, other: &NormalEquations) -> Result<()> {
+        check_len("merged n_features", self.n_features, other.n_features)?;
+        check_len("merged n_outputs", self.n_outputs, other.n_outputs)?;
+        let m = self.n_features + 1;
+        for j in 0..m {
+            self.gram.fold_compensated(j * m + j, &other.gram, m - j);
+        }
+        let len = self.rhs.hi.len();
+        self.rhs.fold_compensated(0, &other.rhs, len);
+        self.samples += other.samples;
+        Ok(())
+    }
+
+    /// Forgets every sample (the sizes are kept). O(n²).
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// eq.add(&[1.0], &[1.0])?;
+    /// eq.clear();
+    /// assert_eq!(eq.samples(), 0);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn clear(&mut self) {
+        self.samples = 0;
+        self.gram.clear();
+        self.rhs.clear();
+    }
+
+    /// Entry `(i, j)` of the accumulated augmented Gram matrix `Σ w_t m_t m_tᵀ`,
+    /// `m_t = [x_t, 1]`, so indices run to `n_features` inclusive (symmetric).
+    ///
+    /// # Panics
+    /// If `i` or `j` exceeds `n_features`.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// eq.add(&[3.0], &[1.0])?;
+    /// assert_eq!(eq.gram(0, 0), 9.0);
+    /// assert_eq!(eq.gram(0, 1), 3.0); // Σ x
+    /// assert_eq!(eq.gram(1, 1), 1.0); // Σ w
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn gram(&self, i: usize, j: usize) -> f64 {
+        let m = self.n_features + 1;
+        assert!(
+            i < m && j < m,
+            "gram index ({i}, {j}) out of range for size {m}"
+        );
+        let (i, j) = if i >= j { (i, j) } else { (j, i) };
+        self.gram.value(j * m + i)
+    }
+
+    /// Entry `(i, o)` of the accumulated augmented `MᵀY` (`i = n_features` is `Σ w y`).
+    ///
+    /// # Panics
+    /// If `i > n_features` or `o ≥ n_outputs`.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// eq.add(&[3.0], &[2.0])?;
+    /// assert_eq!(eq.cross(0, 0), 6.0);
+    /// assert_eq!(eq.cross(1, 0), 2.0);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn cross(&self, i: usize, o: usize) -> f64 {
+        let m = self.n_features + 1;
+        assert!(
+            i < m && o < self.n_outputs,
+            "cross index ({i}, {o}) out of range"
+        );
+        self.rhs.value(o * m + i)
+    }
+
+    fn update(&mut self, x: &[f64], y: &[f64], weight: Option<&[f64]>, sign: f64) -> Result<()> {
+        check_len("state", self.n_features, x.len())?;
+        check_len("target", self.n_outputs, y.len())?;
+        let batch = self.check_batch(x, y, weight)?;
+        if sign < 0.0 {
+            self.check_removable(&batch)?;
+        }
+        self.apply(batch, sign);
+        Ok(())
+    }
+
+    fn check_batch<'a, T: Element>(
+        &self,
+        xs: &'a [T],
+        ys: &'a [f64],
+        weights: Option<&'a [f64]>,
+    ) -> Result<Batch<'a, T>> {
+        let rows = xs.len() / self.n_features;
+        check_len("states", rows * self.n_features, xs.len())?;
+        check_len("targets", rows * self.n_outputs, ys.len())?;
+        check_finite_elements("states", xs)?;
+        check_finite("targets", ys)?;
+        if let Some(w) = weights {
+            check_len("weights", rows, w.len())?;
+            if let Some(&bad) = w.iter().find(|w| !(w.is_finite() && **w > 0.0)) {
+                return Err(Error::InvalidParameter {
+                    name: "weight",
+                    value: bad.to_string(),
+                    expected: "finite and > 0",
+                });
+            }
+        }
+        Ok(Batch {
+            xs,
+            ys,
+            weights,
+            rows,
+        })
+    }
+
+    fn check_removable<T>(&self, batch: &Batch<'_, T>) -> Result<()> {
+        if batch.rows > self.samples {
+            return Err(Error::NotEnoughSamples {
+                what: "remove",
+                needed: batch.rows,
+                available: self.samples,
+            });
+        }
+        if let Some(w) = batch.weights {
+            let removed: f64 = w.iter().sum();
+            let total = self.total_weight();
+            // Tolerance: the removed weights were added in some other order.
+            if removed > total * (1.0 + 1e-12) + f64::MIN_POSITIVE {
+                return Err(Error::InvalidParameter {
+                    name: "weight",
+                    value: removed.to_string(),
+                    expected: "a removed total weight <= the accumulated total weight",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Folds a validated batch into the sums (`sign` = +1 add, −1 remove).
+    fn apply<T: Element>(&mut self, batch: Batch<'_, T>, sign: f64) {
+        if batch.rows == 0 {
+            return;
+        }
+        let m = self.n_features + 1;
+        let n_o = self.n_outputs;
+        // Sequential on purpose: multithreaded faer was measured 2–5× slower on the
+        // small shared machines this runs on (DESIGN.md §5).
+        let par = Par::Seq;
+        let mut work = std::mem::take(&mut self.work);
+        work.gram.resize(m * m, 0.0);
+        work.rhs.resize(m * n_o, 0.0);
+        for (c, start) in (0..batch.rows).step_by(CHUNK_ROWS).enumerate() {
+            let k = CHUNK_ROWS.min(batch.rows - start);
+            let accum = if c == 0 { Accum::Replace } else { Accum::Add };
+            let xs = &batch.xs[start * self.n_features..(start + k) * self.n_features];
+            let ys = &batch.ys[start * n_o..(start + k) * n_o];
+            pack_rows(&mut work.packed, xs, self.n_features);
+            let weighted = batch.weights.map(|w| {
+                scale_columns(
+                    &mut work.packed_weighted,
+                    &work.packed,
+                    &w[start..start + k],
+                    m,
+                );
+                &work.packed_weighted[..]
+            });
+            let p = MatRef::from_column_major_slice(&work.packed[..m * k], m, k);
+            let lhs = weighted.map_or(p, |pw| MatRef::from_column_major_slice(&pw[..m * k], m, k));
+            let y = MatRef::from_row_major_slice(ys, k, n_o);
+            let gram = MatMut::from_column_major_slice_mut(&mut work.gram, m, m);
+            triangular::matmul(
+                gram,
+                BlockStructure::TriangularLower,
+                accum,
+                lhs,
+                BlockStructure::Rectangular,
+                p.transpose(),
+                BlockStructure::Rectangular,
+                1.0,
+                par,
+            );
+            let rhs = MatMut::from_column_major_slice_mut(&mut work.rhs, m, n_o);
+            matmul(rhs, accum, lhs, y, 1.0, par);
+        }
+        for j in 0..m {
+            let col = j * m + j..(j + 1) * m;
+            self.gram.fold(j * m + j, &work.gram[col], sign);
+        }
+        self.rhs.fold(0, &work.rhs, sign);
+        self.work = work;
+        if sign > 0.0 {
+            self.samples += batch.rows;
+        } else {
+            self.samples -= batch.rows;
+            if self.samples == 0 {
+                // Nothing left: drop any residue instead of carrying it.
+                self.clear();
+            }
+        }
+    }
+
+    /// Solves the (regularized) normal equations and returns the fitted readout.
+    /// O((n+1)³): Cholesky ≈ (n+1)³/3 flops (≈ 1 ms at n = 400); the pseudo-inverse and
+    /// the diagnostics of a failed Cholesky add an eigen decomposition.
+    ///
+    /// # Errors
+    /// - [`Error::InvalidParameter`] if `ridge` is invalid;
+    /// - [`Error::NotEnoughSamples`] if no samples are accumulated;
+    /// - [`Error::Singular`] (with rank and condition estimate) if `ridge.solver` is
+    ///   [`Solver::Cholesky`] and the system is not numerically positive definite.
+    ///
+    /// ```
+    /// use resq::{NormalEquations, Ridge, Solver, Error};
+    /// let mut eq = NormalEquations::new(2, 1)?;
+    /// eq.add(&[1.0, 1.0], &[1.0])?; // the two features are identical: singular
+    /// eq.add(&[2.0, 2.0], &[2.0])?;
+    /// let chol = Ridge { lambda: 0.0, fit_intercept: false, solver: Solver::Cholesky };
+    /// assert!(matches!(eq.solve(&chol), Err(Error::Singular { rank: 1, .. })));
+    /// let pinv = Ridge { solver: Solver::PseudoInverse { rcond: 1e-12 }, ..chol };
+    /// let r = eq.solve(&pinv)?; // minimum norm: weight split evenly
+    /// assert!((r.weights()[0] - 0.5).abs() < 1e-12 && (r.weights()[1] - 0.5).abs() < 1e-12);
+    /// assert_eq!(r.diagnostics().rank, 1);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn solve(&self, ridge: &Ridge) -> Result<Readout> {
+        ridge.validate()?;
+        if self.samples == 0 {
+            return Err(Error::NotEnoughSamples {
+                what: "solve",
+                needed: 1,
+                available: 0,
+            });
+        }
+        let (a, b) = self.system(ridge);
+        let (x, rank, condition, used) = match ridge.solver {
+            Solver::Cholesky => match cholesky_solve(&a, &b) {
+                Some((x, cond)) => (x, a.nrows(), cond, SolverUsed::Cholesky),
+                None => return Err(singular_error(&a, ridge.lambda)),
+            },
+            Solver::PseudoInverse { rcond } => {
+                let (x, rank, cond) = pseudo_inverse_solve(&a, &b, rcond);
+                (x, rank, cond, SolverUsed::PseudoInverse)
+            }
+            Solver::CholeskyOrPseudoInverse { rcond } => match cholesky_solve(&a, &b) {
+                Some((x, cond)) => (x, a.nrows(), cond, SolverUsed::Cholesky),
+                None => {
+                    let (x, rank, cond) = pseudo_inverse_solve(&a, &b, rcond);
+                    (x, rank, cond, SolverUsed::PseudoInverse)
+                }
+            },
+        };
+        let n = self.n_features;
+        let n_o = self.n_outputs;
+        let mut weights = vec![0.0; n_o * n];
+        let mut intercept = vec![0.0; n_o];
+        for o in 0..n_o {
+            for i in 0..n {
+                weights[o * n + i] = x[(i, o)];
+            }
+            if ridge.fit_intercept {
+                intercept[o] = x[(n, o)];
+            }
+        }
+        let diagnostics = FitDiagnostics {
+            samples: self.samples,
+            total_weight: self.total_weight(),
+            rank,
+            condition_estimate: condition,
+            solver_used: used,
+        };
+        Readout::from_parts(n, n_o, weights, intercept, diagnostics)
+    }
+
+    /// The system `(A, B)` to solve: the Gram block (with the intercept row/column when
+    /// fitting one) plus λ on the diagonal of the feature block only.
+    fn system(&self, ridge: &Ridge) -> (Mat<f64>, Mat<f64>) {
+        let m = self.n_features + 1;
+        let size = if ridge.fit_intercept {
+            m
+        } else {
+            self.n_features
+        };
+        let mut a = Mat::<f64>::zeros(size, size);
+        for j in 0..size {
+            for i in j..size {
+                a[(i, j)] = self.gram.value(j * m + i);
+            }
+        }
+        for i in 0..self.n_features {
+            a[(i, i)] += ridge.lambda;
+        }
+        let b = Mat::from_fn(size, self.n_outputs, |i, o| self.rhs.value(o * m + i));
+        (a, b)
+    }
+}
+
+/// Packs row-major `xs` (k × n) into a column-major (n+1) × k buffer, last row 1.
+fn pack_rows<T: Element>(packed: &mut Vec<f64>, xs: &[T], n: usize) {
+    let m = n + 1;
+    let k = xs.len() / n;
+    packed.resize(m * k, 0.0);
+    for (dst, src) in packed.chunks_exact_mut(m).zip(xs.chunks_exact(n)) {
+        for (d, s) in dst[..n].iter_mut().zip(src) {
+            *d = s.to_f64();
+        }
+        dst[n] = 1.0;
+    }
+}
+
+/// `out[:, t] = packed[:, t] · w[t]`.
+fn scale_columns(out: &mut Vec<f64>, packed: &[f64], w: &[f64], m: usize) {
+    out.resize(m * w.len(), 0.0);
+    for ((dst, src), &wt) in out.chunks_exact_mut(m).zip(packed.chunks_exact(m)).zip(w) {
+        for (d, s) in dst.iter_mut().zip(src) {
+            *d = s * wt;
+        }
+    }
+}
+
+/// Cholesky factor-and-solve with `Par::Seq`. `None` if the matrix is not numerically
+/// positive definite: a non-positive pivot, or squared pivots spanning more than
+/// `1/(size·ε)` (the smallest is then indistinguishable from rounding noise).
+/// Returns the solution and the pivot-based condition estimate (a lower bound).
+fn cholesky_solve(a: &Mat<f64>, b: &Mat<f64>) -> Option<(Mat<f64>, f64)> {
+    use faer::linalg::cholesky::llt;
+    let size = a.nrows();
+    let mut l = a.clone();
+    let scratch = llt::factor::cholesky_in_place_scratch::<f64>(size, Par::Seq, Default::default());
+    let mut mem = MemBuffer::new(scratch);
+    llt::factor::cholesky_in_place(
+        l.as_mut(),
+        Default::default(),
+        Par::Seq,
+        MemStack::new(&mut mem),
+        Default::default(),
+    )
+    .ok()?;
+    let (lo, hi) = (0..size).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
+        let d = l[(i, i)] * l[(i, i)];
+        (lo.min(d), hi.max(d))
+    });
+    let condition = hi / lo;
+    if !(condition.is_finite() && condition * (size as f64) * f64::EPSILON < 1.0) {
+        return None;
+    }
+    let mut x = b.clone();
+    llt::solve::solve_in_place(l.as_ref(), x.as_mut(), Par::Seq, MemStack::new(&mut []));
+    Some((x, condition))
+}
+
+/// Eigenvalues (ascending) and, if asked, eigenvectors of the symmetric `a` (lower
+/// triangle read), `Par::Seq`.
+fn symmetric_eigen(a: &Mat<f64>, vectors: bool) -> (Vec<f64>, Option<Mat<f64>>) {
+    use faer::linalg::evd::{self, ComputeEigenvectors};
+    let size = a.nrows();
+    let mut s = faer::diag::Diag::<f64>::zeros(size);
+    let mut u = vectors.then(|| Mat::<f64>::zeros(size, size));
+    let compute = if vectors {
+        ComputeEigenvectors::Yes
+    } else {
+        ComputeEigenvectors::No
+    };
+    let scratch = evd::self_adjoint_evd_scratch::<f64>(size, compute, Par::Seq, Default::default());
+    let mut mem = MemBuffer::new(scratch);
+    let result = evd::self_adjoint_evd(
+        a.as_ref(),
+        s.as_mut(),
+        u.as_mut().map(|u| u.as_mut()),
+        Par::Seq,
+        MemStack::new(&mut mem),
+        Default::default(),
+    );
+    match result {
+        Ok(()) => ((0..size).map(|i| s[i]).collect(), u),
+        // The QR iteration failing to converge is not expected for a finite symmetric
+        // matrix; report "no usable eigenvalues" rather than garbage.
+        Err(_) => (vec![f64::NAN; size], u),
+    }
+}
+
+/// Numerical rank (eigenvalues above `rcond · λ_max`) and 2-norm condition number
+/// (infinite when the smallest eigenvalue is not positive).
+fn rank_and_condition(eigenvalues: &[f64], rcond: f64) -> (usize, f64) {
+    let max = eigenvalues.iter().fold(0.0f64, |m, &s| m.max(s.abs()));
+    let min = eigenvalues.iter().fold(f64::INFINITY, |m, &s| m.min(s));
+    let rank = eigenvalues.iter().filter(|&&s| s > rcond * max).count();
+    let condition = if min > 0.0 { max / min } else { f64::INFINITY };
+    (rank, condition)
+}
+
+fn singular_error(a: &Mat<f64>, lambda: f64) -> Error {
+    let (eigenvalues, _) = symmetric_eigen(a, false);
+    let size = a.nrows();
+    let (rank, condition) = rank_and_condition(&eigenvalues, size as f64 * f64::EPSILON);
+    Error::Singular {
+        size,
+        lambda,
+        rank,
+        condition,
+    }
+}
+
+/// Minimum-norm solution `A⁺ B` through `A = U S Uᵀ`, dropping eigenvalues below
+/// `rcond · λ_max`. Returns the solution, the rank and the condition number.
+fn pseudo_inverse_solve(a: &Mat<f64>, b: &Mat<f64>, rcond: f64) -> (Mat<f64>, usize, f64) {
+    let (s, u) = symmetric_eigen(a, true);
+    let u = u.expect("eigenvectors were requested");
+    let (rank, condition) = rank_and_condition(&s, rcond);
+    let max = s.iter().fold(0.0f64, |m, &v| m.max(v.abs()));
+    let mut t = Mat::<f64>::zeros(a.nrows(), b.ncols());
+    matmul(
+        t.as_mut(),
+        Accum::Replace,
+        u.transpose(),
+        b.as_ref(),
+        1.0,
+        Par::Seq,
+    );
+    for (i, &si) in s.iter().enumerate() {
+        let inv = if si > rcond * max { 1.0 / si } else { 0.0 };
+        for o in 0..t.ncols() {
+            t[(i, o)] *= inv;
+        }
+    }
+    let mut x = Mat::<f64>::zeros(a.nrows(), b.ncols());
+    matmul(
+        x.as_mut(),
+        Accum::Replace,
+        u.as_ref(),
+        t.as_ref(),
+        1.0,
+        Par::Seq,
+    );
+    (x, rank, condition)
+}
+
+/// Which algorithm produced a [`Readout`].
+///
+/// ```
+/// let r = resq::Readout::zeros(3, 1);
+/// assert_eq!(r.diagnostics().solver_used, resq::readout::SolverUsed::NotFitted);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum SolverUsed {
+    /// Built by [`Readout::new`] / [`Readout::zeros`] or deserialized, not fitted.
+    NotFitted,
+    /// Cholesky (LLᵀ).
+    Cholesky,
+    /// Eigen-based pseudo-inverse.
+    PseudoInverse,
+}
+
+/// What the fit that produced a [`Readout`] found out about its system.
+///
+/// ```
+/// use resq::{NormalEquations, Ridge};
+/// let mut eq = NormalEquations::new(1, 1)?;
+/// eq.add(&[1.0], &[1.0])?;
+/// eq.add(&[2.0], &[3.0])?;
+/// let d = *eq.solve(&Ridge::least_squares())?.diagnostics();
+/// assert_eq!((d.samples, d.rank), (2, 2));
+/// assert!(d.condition_estimate >= 1.0);
+/// # Ok::<(), resq::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitDiagnostics {
+    /// Samples accumulated at solve time.
+    pub samples: usize,
+    /// Their total weight.
+    pub total_weight: f64,
+    /// Numerical rank of the solved system (its full size after a successful Cholesky).
+    pub rank: usize,
+    /// Condition estimate of the solved system: the squared ratio of the extreme
+    /// Cholesky pivots (a lower bound on the 2-norm condition number) after Cholesky,
+    /// the exact eigenvalue ratio (∞ if singular) after the pseudo-inverse; 0 if not
+    /// fitted.
+    pub condition_estimate: f64,
+    /// The algorithm that ran.
+    pub solver_used: SolverUsed,
+}
+
+impl FitDiagnostics {
+    const NOT_FITTED: FitDiagnostics = FitDiagnostics {
+        samples: 0,
+        total_weight: 0.0,
+        rank: 0,
+        condition_estimate: 0.0,
+        solver_used: SolverUsed::NotFitted,
+    };
+}
+
+/// A fitted linear readout `y = W_out x + b_out`: `W_out` is n_outputs × n_features,
+/// row-major; `b_out` has n_outputs entries.
+///
+/// Equality compares the map (sizes, weights, intercept), not the
+/// [`diagnostics`](Self::diagnostics); serialization (feature `serde`) stores the map only
+/// and validates shapes and finiteness on load.
+///
+/// ```
+/// let r = resq::Readout::new(vec![1.0, 2.0], vec![0.5])?;
+/// assert_eq!(r.predict(&[1.0, 1.0])?, vec![3.5]);
+/// assert_eq!(r.score(0, &[1.0, 1.0]), 3.5);
+/// # Ok::<(), resq::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(try_from = "ReadoutMirror", into = "ReadoutMirror")
+)]
+pub struct Readout {
+    n_features: usize,
+    weights: Vec<f64>,
+    intercept: Vec<f64>,
+    diagnostics: FitDiagnostics,
+}
+
+impl PartialEq for Readout {
+    fn eq(&self, other: &Self) -> bool {
+        self.n_features == other.n_features
+            && self.weights == other.weights
+            && self.intercept == other.intercept
+    }
+}
+
+#[cfg(feature = "serde")]
+#[derive(serde::Serialize, serde::Deserialize)]
+struct ReadoutMirror {
+    n_features: usize,
+    weights: Vec<f64>,
+    intercept: Vec<f64>,
+}
+
+#[cfg(feature = "serde")]
+impl From<Readout> for ReadoutMirror {
+    fn from(r: Readout) -> Self {
+        ReadoutMirror {
+            n_features: r.n_features,
+            weights: r.weights,
+            intercept: r.intercept,
+        }
+    }
+}
+
+#[cfg(feature = "serde")]
+impl TryFrom<ReadoutMirror> for Readout {
+    type Error = Error;
+    fn try_from(m: ReadoutMirror) -> Result<Self> {
+        let n_o = m.intercept.len();
+        Readout::from_parts(
+            m.n_features,
+            n_o,
+            m.weights,
+            m.intercept,
+            FitDiagnostics::NOT_FITTED,
+        )
+        .map_err(|e| Error::InvalidModel {
+            what: "readout",
+            reason: e.to_string(),
+        })
+    }
+}
 
 impl Readout {
+    /// A readout from its weights (n_outputs × n_features row-major) and intercept
+    /// (n_outputs values; n_features = `weights.len() / intercept.len()`).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] if `intercept` is empty or there would be no features,
+    /// [`Error::DimensionMismatch`] if `weights.len()` is not a multiple of
+    /// `intercept.len()`, [`Error::NotFinite`] for NaN/∞.
+    ///
+    /// ```
+    /// let r = resq::Readout::new(vec![1.0, 0.0, 0.0, 1.0], vec![0.0, 1.0])?;
+    /// assert_eq!((r.n_features(), r.n_outputs()), (2, 2));
+    /// assert!(resq::Readout::new(vec![1.0, 2.0, 3.0], vec![0.0, 0.0]).is_err());
+    /// # Ok::<(), resq::Error>(())
+    /// ```
     pub fn new(weights: Vec<f64>, intercept: Vec<f64>) -> Result<Self> {
-        todo!()
+        let n_o = intercept.len();
+        let n = weights.len().checked_div(n_o).unwrap_or(0);
+        Readout::from_parts(n, n_o, weights, intercept, FitDiagnostics::NOT_FITTED)
     }
+
+    fn from_parts(
+        n_features: usize,
+        n_outputs: usize,
+        weights: Vec<f64>,
+        intercept: Vec<f64>,
+        diagnostics: FitDiagnostics,
+    ) -> Result<Self> {
+        check_sizes(n_features, n_outputs)?;
+        check_len("intercept", n_outputs, intercept.len())?;
+        check_len("weights", n_outputs * n_features, weights.len())?;
+        check_finite("weights", &weights)?;
+        check_finite("intercept", &intercept)?;
+        Ok(Readout {
+            n_features,
+            weights,
+            intercept,
+            diagnostics,
+        })
+    }
+
+    /// The all-zero readout (what an untrained agent uses: every Q is 0).
+    ///
+    /// # Panics
+    /// If either size is 0.
+    ///
+    /// ```
+    /// let r = resq::Readout::zeros(3, 2);
+    /// assert_eq!(r.predict(&[1.0, 2.0, 3.0]).unwrap(), vec![0.0, 0.0]);
+    /// ```
     pub fn zeros(n_features: usize, n_outputs: usize) -> Self {
-        todo!()
+        assert!(
+            n_features > 0 && n_outputs > 0,
+            "Readout::zeros needs sizes >= 1"
+        );
+        Readout {
+            n_features,
+            weights: vec![0.0; n_features * n_outputs],
+            intercept: vec![0.0; n_outputs],
+            diagnostics: FitDiagnostics::NOT_FITTED,
+        }
     }
+
+    /// Number of features (the state length a prediction takes).
+    ///
+    /// ```
+    /// assert_eq!(resq::Readout::zeros(3, 2).n_features(), 3);
+    /// ```
     pub fn n_features(&self) -> usize {
-        todo!()
+        self.n_features
     }
+
+    /// Number of outputs.
+    ///
+    /// ```
+    /// assert_eq!(resq::Readout::zeros(3, 2).n_outputs(), 2);
+    /// ```
     pub fn n_outputs(&self) -> usize {
-        todo!()
+        self.intercept.len()
     }
+
+    /// `W_out`, n_outputs × n_features row-major.
+    ///
+    /// ```
+    /// let r = resq::Readout::new(vec![1.0, 2.0], vec![0.0])?;
+    /// assert_eq!(r.weights(), &[1.0, 2.0]);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
     pub fn weights(&self) -> &[f64] {
-        todo!()
+        &self.weights
     }
+
+    /// The intercept `b_out` (zeros if it was not fitted).
+    ///
+    /// ```
+    /// let r = resq::Readout::new(vec![1.0, 2.0], vec![0.5])?;
+    /// assert_eq!(r.intercept(), &[0.5]);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
     pub fn intercept(&self) -> &[f64] {
-        todo!()
+        &self.intercept
     }
+
+    /// What the fit found (samples, rank, conditioning, solver); "not fitted" for readouts
+    /// built by hand or deserialized.
+    ///
+    /// ```
+    /// assert_eq!(resq::Readout::zeros(1, 1).diagnostics().samples, 0);
+    /// ```
+    pub fn diagnostics(&self) -> &FitDiagnostics {
+        &self.diagnostics
+    }
+
+    /// `W_out x + b_out` as a new vector. O(n·n_o).
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if `x.len() != n_features`, [`Error::NotFinite`] for
+    /// NaN/∞ in `x`.
+    ///
+    /// ```
+    /// let r = resq::Readout::new(vec![1.0, -1.0], vec![2.0])?;
+    /// assert_eq!(r.predict(&[3.0, 1.0])?, vec![4.0]);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
     pub fn predict(&self, x: &[f64]) -> Result<Vec<f64>> {
-        todo!()
+        let mut out = vec![0.0; self.n_outputs()];
+        self.predict_into(x, &mut out)?;
+        Ok(out)
     }
+
+    /// `W_out x + b_out` written into `out` (no allocation). O(n·n_o).
+    ///
+    /// # Errors
+    /// As [`predict`](Self::predict), plus [`Error::DimensionMismatch`] if
+    /// `out.len() != n_outputs`; `out` is then untouched.
+    ///
+    /// ```
+    /// let r = resq::Readout::new(vec![1.0, 0.0, 0.0, 1.0], vec![0.0, 1.0])?;
+    /// let mut out = [0.0; 2];
+    /// r.predict_into(&[5.0, 6.0], &mut out)?;
+    /// assert_eq!(out, [5.0, 7.0]);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
     pub fn predict_into(&self, x: &[f64], out: &mut [f64]) -> Result<()> {
-        todo!()
+        check_len("state", self.n_features, x.len())?;
+        check_len("output", self.n_outputs(), out.len())?;
+        check_finite("state", x)?;
+        for (o, y) in out.iter_mut().enumerate() {
+            *y = self.score(o, x);
+        }
+        Ok(())
     }
+
+    /// The single output of a one-output readout (the Q-value fast path). O(n).
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if `n_outputs != 1` (what = `"outputs"`) or
+    /// `x.len() != n_features`; [`Error::NotFinite`] for NaN/∞.
+    ///
+    /// ```
+    /// let r = resq::Readout::new(vec![2.0], vec![1.0])?;
+    /// assert_eq!(r.predict_scalar(&[3.0])?, 7.0);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
     pub fn predict_scalar(&self, x: &[f64]) -> Result<f64> {
-        todo!()
+        check_len("outputs", 1, self.n_outputs())?;
+        check_len("state", self.n_features, x.len())?;
+        check_finite("state", x)?;
+        Ok(self.score(0, x))
     }
+
+    /// Predictions for T states, `xs` row-major T × n_features; returns T × n_outputs
+    /// row-major. One faer matmul, O(T·n·n_o).
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if `xs.len()` is not a multiple of n_features,
+    /// [`Error::NotFinite`] for NaN/∞.
+    ///
+    /// ```
+    /// let r = resq::Readout::new(vec![1.0, 1.0], vec![0.0])?;
+    /// assert_eq!(r.predict_batch(&[1.0, 2.0, 3.0, 4.0])?, vec![3.0, 7.0]);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
     pub fn predict_batch(&self, xs: &[f64]) -> Result<Vec<f64>> {
-        todo!()
+        let n = self.n_features;
+        let n_o = self.n_outputs();
+        let rows = xs.len() / n;
+        check_len("states", rows * n, xs.len())?;
+        check_finite("states", xs)?;
+        let mut out = vec![0.0; rows * n_o];
+        for row in out.chunks_exact_mut(n_o) {
+            row.copy_from_slice(&self.intercept);
+        }
+        matmul(
+            MatMut::from_row_major_slice_mut(&mut out, rows, n_o),
+            Accum::Add,
+            MatRef::from_row_major_slice(xs, rows, n),
+            MatRef::from_row_major_slice(&self.weights, n_o, n).transpose(),
+            1.0,
+            Par::Seq,
+        );
+        Ok(out)
     }
+
+    /// Output `output` for state `x`: `W_out[output] · x + b_out[output]`, unchecked and
+    /// allocation-free for the hot path (FittedQ scores candidate states with it). O(n).
+    ///
+    /// # Panics
+    /// If `output ≥ n_outputs`. A wrong `x.len()` is caught by a `debug_assert!` only
+    /// (release builds then use the shorter length).
+    ///
+    /// ```
+    /// let r = resq::Readout::new(vec![1.0, 2.0, 3.0], vec![1.0])?;
+    /// assert_eq!(r.score(0, &[1.0, 1.0, 1.0]), 7.0);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    #[inline]
     pub fn score(&self, output: usize, x: &[f64]) -> f64 {
-        todo!()
+        debug_assert_eq!(x.len(), self.n_features, "state length");
+        let n = self.n_features;
+        let w = &self.weights[output * n..(output + 1) * n];
+        dot(w, x) + self.intercept[output]
+    }
+}
+
+/// Dot product with 8 independent accumulators so the loop vectorizes.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let (a8, a_rest) = a.split_at(a.len() - a.len() % 8);
+    let (b8, b_rest) = b.split_at(b.len().min(a8.len()));
+    for (ca, cb) in a8.chunks_exact(8).zip(b8.chunks_exact(8)) {
+        for k in 0..8 {
+            acc[k] += ca[k] * cb[k];
+        }
+    }
+    let tail: f64 = a_rest.iter().zip(b_rest).map(|(x, y)| x * y).sum();
+    let s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    s + tail
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn two_sum_is_exact() {
+        let (s, e) = two_sum(1.0, 1e-20);
+        assert_eq!((s, e), (1.0, 1e-20));
+    }
+
+    #[test]
+    fn compensated_sums_cancel_exactly() {
+        let mut c = CompensatedSums::zeros(1);
+        let vals = [1e16, 1.0, -1e16, 3.5e-7, 123.456];
+        for v in vals {
+            c.fold(0, &[v], 1.0);
+        }
+        for v in vals.iter().rev() {
+            c.fold(0, &[*v], -1.0);
+        }
+        assert_eq!(c.value(0), 0.0);
+    }
+
+    #[test]
+    fn dot_matches_naive_for_all_lengths() {
+        for n in 0..20 {
+            let a: Vec<f64> = (0..n).map(|i| i as f64 * 0.5).collect();
+            let b: Vec<f64> = (0..n).map(|i| 1.0 - i as f64).collect();
+            let naive: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+            assert!((dot(&a, &b) - naive).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn rank_and_condition_of_known_spectrum() {
+        assert_eq!(
+            rank_and_condition(&[0.0, 1.0, 4.0], 1e-12),
+            (2, f64::INFINITY)
+        );
+        assert_eq!(rank_and_condition(&[1.0, 4.0], 1e-12), (2, 4.0));
     }
 }
