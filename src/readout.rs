@@ -557,9 +557,7 @@ impl NormalEquations {
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn add_batch<T: Element>(&mut self, xs: &[T], ys: &[f64]) -> Result<()> {
-        let batch = self.check_batch(xs, ys, None)?;
-        self.apply(batch, 1.0);
-        Ok(())
+        self.change(xs, ys, None, 1.0)
     }
 
     /// Adds k weighted samples (`weights` has k finite values > 0). Cost as
@@ -581,9 +579,7 @@ impl NormalEquations {
         ys: &[f64],
         weights: &[f64],
     ) -> Result<()> {
-        let batch = self.check_batch(xs, ys, Some(weights))?;
-        self.apply(batch, 1.0);
-        Ok(())
+        self.change(xs, ys, Some(weights), 1.0)
     }
 
     /// Removes k samples previously added (same layout as [`add_batch`](Self::add_batch)).
@@ -603,10 +599,7 @@ impl NormalEquations {
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn remove_batch<T: Element>(&mut self, xs: &[T], ys: &[f64]) -> Result<()> {
-        let batch = self.check_batch(xs, ys, None)?;
-        self.check_removable(&batch)?;
-        self.apply(batch, -1.0);
-        Ok(())
+        self.change(xs, ys, None, -1.0)
     }
 
     /// Removes k weighted samples previously added with these weights.
@@ -628,10 +621,7 @@ impl NormalEquations {
         ys: &[f64],
         weights: &[f64],
     ) -> Result<()> {
-        let batch = self.check_batch(xs, ys, Some(weights))?;
-        self.check_removable(&batch)?;
-        self.apply(batch, -1.0);
-        Ok(())
+        self.change(xs, ys, Some(weights), -1.0)
     }
 
     /// Adds everything accumulated in `other` (e.g. built on another thread). O(n²).
@@ -724,7 +714,18 @@ impl NormalEquations {
     fn update(&mut self, x: &[f64], y: &[f64], weight: Option<&[f64]>, sign: f64) -> Result<()> {
         check_len("state", self.n_features, x.len())?;
         check_len("target", self.n_outputs, y.len())?;
-        let batch = self.check_batch(x, y, weight)?;
+        self.change(x, y, weight, sign)
+    }
+
+    /// Validates everything, then adds (`sign` = +1) or removes (−1) the rows.
+    fn change<T: Element>(
+        &mut self,
+        xs: &[T],
+        ys: &[f64],
+        weights: Option<&[f64]>,
+        sign: f64,
+    ) -> Result<()> {
+        let batch = self.check_batch(xs, ys, weights)?;
         if sign < 0.0 {
             self.check_removable(&batch)?;
         }
