@@ -1436,13 +1436,16 @@ impl Readout {
     }
 }
 
-/// Dot product with 8 independent accumulators so the loop vectorizes.
+/// Dot product with 8 independent accumulators (fixed-size chunks, so no bounds checks
+/// in the loop and it vectorizes).
 #[inline]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let len = a.len().min(b.len());
+    let (a, b) = (&a[..len], &b[..len]);
     let mut acc = [0.0f64; 8];
-    let (a8, a_rest) = a.split_at(a.len() - a.len() % 8);
-    let (b8, b_rest) = b.split_at(b.len().min(a8.len()));
-    for (ca, cb) in a8.chunks_exact(8).zip(b8.chunks_exact(8)) {
+    let (a8, a_rest) = a.as_chunks::<8>();
+    let (b8, b_rest) = b.as_chunks::<8>();
+    for (ca, cb) in a8.iter().zip(b8) {
         for k in 0..8 {
             acc[k] += ca[k] * cb[k];
         }
