@@ -42,24 +42,42 @@ fn accumulate(c: &mut Criterion) {
     group.finish();
 }
 
-fn sliding_window(c: &mut Criterion) {
-    // A pool of batches used as a ring: the window holds WINDOW_BATCHES consecutive
-    // batches; each refit adds the next one, removes the oldest and solves.
-    const POOL: usize = 40;
-    const WINDOW_BATCHES: usize = 33; // 33 × 1 500 = 49 500 ≈ the paper's 50 000
-    let (xs, ys) = random_rows(POOL * SLIDE, 2);
-    let xs32: Vec<f32> = xs.iter().map(|&v| v as f32).collect();
-    let batch = |i: usize| {
+/// Batches in the ring pool the sliding benchmarks cycle through.
+const POOL: usize = 40;
+/// Batches in the window: 33 × 1 500 = 49 500 ≈ the paper's 50 000.
+const WINDOW_BATCHES: usize = 33;
+
+/// A pool of f32 batches used as a ring: the window holds `WINDOW_BATCHES` consecutive
+/// batches; each refit adds the next one, removes the oldest and solves.
+struct Ring {
+    xs: Vec<f32>,
+    ys: Vec<f64>,
+}
+
+impl Ring {
+    fn new() -> Self {
+        let (xs, ys) = random_rows(POOL * SLIDE, 2);
+        Ring {
+            xs: xs.iter().map(|&v| v as f32).collect(),
+            ys,
+        }
+    }
+
+    fn batch(&self, i: usize) -> (&[f32], &[f64]) {
         let i = i % POOL;
         (
-            &xs32[i * SLIDE * N..(i + 1) * SLIDE * N],
-            &ys[i * SLIDE..(i + 1) * SLIDE],
+            &self.xs[i * SLIDE * N..(i + 1) * SLIDE * N],
+            &self.ys[i * SLIDE..(i + 1) * SLIDE],
         )
-    };
+    }
+}
+
+fn sliding_window(c: &mut Criterion) {
+    let ring = Ring::new();
     let ridge = Ridge::default();
     let mut eq = NormalEquations::new(N, 1).unwrap();
     for i in 0..WINDOW_BATCHES {
-        let (x, y) = batch(i);
+        let (x, y) = ring.batch(i);
         eq.add_batch(x, y).unwrap();
     }
     let mut oldest = 0;
@@ -68,11 +86,43 @@ fn sliding_window(c: &mut Criterion) {
     let id = format!("window={}/slide={SLIDE}/n={N}/f32", WINDOW_BATCHES * SLIDE);
     group.bench_function(BenchmarkId::from_parameter(id), |b| {
         b.iter(|| {
-            let (x, y) = batch(oldest + WINDOW_BATCHES);
+            let (x, y) = ring.batch(oldest + WINDOW_BATCHES);
             eq.add_batch(x, y).unwrap();
-            let (x, y) = batch(oldest);
+            let (x, y) = ring.batch(oldest);
             eq.remove_batch(x, y).unwrap();
             oldest += 1;
+            eq.solve(&ridge).unwrap()
+        })
+    });
+    group.finish();
+}
+
+/// The same slide, keeping each batch's sums ([`resq::BatchSums`]) so the oldest batch
+/// is removed in O(n²) instead of recomputed.
+fn sliding_window_cached(c: &mut Criterion) {
+    let ring = Ring::new();
+    let ridge = Ridge::default();
+    let mut eq = NormalEquations::new(N, 1).unwrap();
+    let mut window: std::collections::VecDeque<_> = (0..WINDOW_BATCHES)
+        .map(|i| {
+            let (x, y) = ring.batch(i);
+            let sums = eq.batch_sums(x, y).unwrap();
+            eq.add_sums(&sums).unwrap();
+            sums
+        })
+        .collect();
+    let mut next = WINDOW_BATCHES;
+    let mut group = c.benchmark_group("readout/sliding_refit_cached");
+    group.sample_size(20);
+    let id = format!("window={}/slide={SLIDE}/n={N}/f32", WINDOW_BATCHES * SLIDE);
+    group.bench_function(BenchmarkId::from_parameter(id), |b| {
+        b.iter(|| {
+            let (x, y) = ring.batch(next);
+            next += 1;
+            let sums = eq.batch_sums(x, y).unwrap();
+            eq.add_sums(&sums).unwrap();
+            window.push_back(sums);
+            eq.remove_sums(&window.pop_front().unwrap()).unwrap();
             eq.solve(&ridge).unwrap()
         })
     });
@@ -143,6 +193,7 @@ criterion_group!(
     benches,
     accumulate,
     sliding_window,
+    sliding_window_cached,
     solve,
     predict,
     rebuild_refit

@@ -24,7 +24,7 @@ pub use env::{ActionMask, Environment, Status, Step};
 pub use error::{Error, Result};
 pub use fitted_q::*;
 pub use init::WeightDistribution;
-pub use readout::{FitDiagnostics, NormalEquations, Readout, Ridge, Solver, SolverUsed};
+pub use readout::{BatchSums, FitDiagnostics, NormalEquations, Readout, Ridge, Solver, SolverUsed};
 pub use reservoir::{Activation, Candidates, Reservoir, ReservoirConfig, State, WeightStorage};
 
 /// The random number generator resq seeds everywhere: ChaCha8, whose output is specified

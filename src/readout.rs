@@ -363,7 +363,8 @@ const CHUNK_ROWS: usize = 2048;
 /// each batch's matmul error (≈ k·ε relative to that batch); faer's sequential matmul is
 /// deterministic, so removing a batch with the **same rows in the same grouping** as it
 /// was added cancels that error exactly and the window's sums are those of a fresh
-/// accumulation. Removing in a different grouping leaves a per-batch residue that adds
+/// accumulation; keeping each batch's [`BatchSums`] guarantees that, and makes the
+/// removal O((n+1)²). Removing in a different grouping leaves a per-batch residue that adds
 /// up like a random walk (≈ √batches · k · ε). Finally, when the sample count returns to
 /// zero the sums are reset to exact zeros.
 ///
@@ -790,12 +791,21 @@ impl NormalEquations {
         if batch.rows == 0 {
             return;
         }
+        self.compute_batch(&batch);
+        let work = std::mem::take(&mut self.work);
+        self.fold_sums(&work.gram, &work.rhs, batch.rows, sign);
+        self.work = work;
+    }
+
+    /// Computes a validated, non-empty batch's own Gram matrix (lower triangle) and
+    /// `MᵀY` into `self.work.gram` / `self.work.rhs`.
+    fn compute_batch<T: Element>(&mut self, batch: &Batch<'_, T>) {
         let m = self.n_features + 1;
         let n_o = self.n_outputs;
         // Sequential on purpose: multithreaded faer was measured 2–5× slower on the
         // small shared machines this runs on (DESIGN.md §5).
         let par = Par::Seq;
-        let mut work = std::mem::take(&mut self.work);
+        let work = &mut self.work;
         work.gram.resize(m * m, 0.0);
         work.rhs.resize(m * n_o, 0.0);
         for (c, start) in (0..batch.rows).step_by(CHUNK_ROWS).enumerate() {
@@ -831,21 +841,116 @@ impl NormalEquations {
             let rhs = MatMut::from_column_major_slice_mut(&mut work.rhs, m, n_o);
             matmul(rhs, accum, lhs, y, 1.0, par);
         }
+    }
+
+    /// Folds a batch's Gram (lower triangle, column-major) and `MᵀY` into the running
+    /// sums with compensation, and updates the sample count.
+    fn fold_sums(&mut self, gram: &[f64], rhs: &[f64], rows: usize, sign: f64) {
+        let m = self.n_features + 1;
         for j in 0..m {
             let col = j * m + j..(j + 1) * m;
-            self.gram.fold(j * m + j, &work.gram[col], sign);
+            self.gram.fold(j * m + j, &gram[col], sign);
         }
-        self.rhs.fold(0, &work.rhs, sign);
-        self.work = work;
+        self.rhs.fold(0, rhs, sign);
         if sign > 0.0 {
-            self.samples += batch.rows;
+            self.samples += rows;
         } else {
-            self.samples -= batch.rows;
+            self.samples -= rows;
             if self.samples == 0 {
                 // Nothing left: drop any residue instead of carrying it.
                 self.clear();
             }
         }
+    }
+
+    /// Computes the sums of a batch once (validated, O(k·(n+1)²/2)) without adding
+    /// them, so a sliding window can keep them and later add or remove the batch in
+    /// O((n+1)²) with [`add_sums`](Self::add_sums) / [`remove_sums`](Self::remove_sums).
+    /// Removing the kept sums cancels the batch bit for bit. Memory per batch:
+    /// (n+1)² + (n+1)·n_o f64 (≈ 1.3 MB at n = 400).
+    ///
+    /// # Errors
+    /// As [`add_batch`](Self::add_batch); the accumulator is unchanged either way.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(2, 1)?;
+    /// let sums = eq.batch_sums(&[1.0f32, 2.0, 3.0, 4.0], &[1.0, 0.0])?;
+    /// assert_eq!((sums.rows(), eq.samples()), (2, 0));
+    /// eq.add_sums(&sums)?;
+    /// eq.remove_sums(&sums)?;
+    /// assert_eq!(eq.samples(), 0);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn batch_sums<T: Element>(&mut self, xs: &[T], ys: &[f64]) -> Result<BatchSums> {
+        let batch = self.check_batch(xs, ys, None)?;
+        let m = self.n_features + 1;
+        let (gram, rhs) = if batch.rows == 0 {
+            (vec![0.0; m * m], vec![0.0; m * self.n_outputs])
+        } else {
+            self.compute_batch(&batch);
+            // Hand the buffers over instead of copying them.
+            (
+                std::mem::take(&mut self.work.gram),
+                std::mem::take(&mut self.work.rhs),
+            )
+        };
+        Ok(BatchSums {
+            n_features: self.n_features,
+            n_outputs: self.n_outputs,
+            rows: batch.rows,
+            gram,
+            rhs,
+        })
+    }
+
+    /// Adds a batch from its precomputed sums. O((n+1)²).
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if the sums were computed for other sizes; the
+    /// accumulator is then unchanged.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// let sums = eq.batch_sums(&[2.0], &[1.0])?;
+    /// eq.add_sums(&sums)?;
+    /// assert_eq!(eq.gram(0, 0), 4.0);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn add_sums(&mut self, sums: &BatchSums) -> Result<()> {
+        self.check_sums(sums)?;
+        self.fold_sums(&sums.gram, &sums.rhs, sums.rows, 1.0);
+        Ok(())
+    }
+
+    /// Removes a batch from its precomputed sums (the same ones that were added).
+    /// O((n+1)²).
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] for other sizes, [`Error::NotEnoughSamples`] if the
+    /// batch has more rows than are accumulated; the accumulator is then unchanged.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// let sums = eq.batch_sums(&[2.0], &[1.0])?;
+    /// assert!(eq.remove_sums(&sums).is_err()); // never added
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn remove_sums(&mut self, sums: &BatchSums) -> Result<()> {
+        self.check_sums(sums)?;
+        if sums.rows > self.samples {
+            return Err(Error::NotEnoughSamples {
+                what: "remove",
+                needed: sums.rows,
+                available: self.samples,
+            });
+        }
+        self.fold_sums(&sums.gram, &sums.rhs, sums.rows, -1.0);
+        Ok(())
+    }
+
+    fn check_sums(&self, sums: &BatchSums) -> Result<()> {
+        check_len("batch sums n_features", self.n_features, sums.n_features)?;
+        check_len("batch sums n_outputs", self.n_outputs, sums.n_outputs)
     }
 
     /// Solves the (regularized) normal equations and returns the fitted readout.
@@ -1081,6 +1186,40 @@ fn pseudo_inverse_solve(a: &Mat<f64>, b: &Mat<f64>, rcond: f64) -> (Mat<f64>, us
         Par::Seq,
     );
     (x, rank, condition)
+}
+
+/// The sums of one batch of samples (its Gram matrix and `MᵀY`), computed by
+/// [`NormalEquations::batch_sums`] and kept so the batch can later be removed in
+/// O((n+1)²) instead of O(k·(n+1)²) — the sliding window's oldest batch.
+///
+/// ```
+/// let mut eq = resq::NormalEquations::new(3, 1)?;
+/// let sums = eq.batch_sums(&[0.0f32; 6], &[0.0; 2])?;
+/// assert_eq!(sums.rows(), 2);
+/// # Ok::<(), resq::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct BatchSums {
+    n_features: usize,
+    n_outputs: usize,
+    rows: usize,
+    /// `(n+1) × (n+1)` column-major, lower triangle used.
+    gram: Vec<f64>,
+    /// `(n+1) × n_outputs` column-major.
+    rhs: Vec<f64>,
+}
+
+impl BatchSums {
+    /// Number of samples in the batch.
+    ///
+    /// ```
+    /// let mut eq = resq::NormalEquations::new(1, 1)?;
+    /// assert_eq!(eq.batch_sums(&[1.0, 2.0], &[0.0, 0.0])?.rows(), 2);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
 }
 
 /// Which algorithm produced a [`Readout`].

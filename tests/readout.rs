@@ -594,3 +594,62 @@ fn serde_round_trips_and_rejects_tampered_files() {
     let ok_ridge = r#"{"lambda":1.0,"fit_intercept":true,"solver":"Cholesky"}"#;
     assert!(serde_json::from_str::<Ridge>(ok_ridge).is_ok());
 }
+
+#[test]
+fn cached_batch_sums_slide_a_window_exactly() {
+    let (n, batch, batches) = (10, 50, 60);
+    let (xs, ys) = problem(batch * batches, n, 1, 0.3, 15);
+    let rows = |b: usize| {
+        (
+            &xs[b * batch * n..(b + 1) * batch * n],
+            &ys[b * batch..(b + 1) * batch],
+        )
+    };
+    let mut eq = NormalEquations::new(n, 1).unwrap();
+    let mut window = std::collections::VecDeque::new();
+    for b in 0..batches {
+        let (x, y) = rows(b);
+        let sums = eq.batch_sums(x, y).unwrap();
+        eq.add_sums(&sums).unwrap();
+        window.push_back(sums);
+        if window.len() > 5 {
+            eq.remove_sums(&window.pop_front().unwrap()).unwrap();
+        }
+    }
+    let mut fresh = NormalEquations::new(n, 1).unwrap();
+    for b in batches - 5..batches {
+        let (x, y) = rows(b);
+        fresh.add_batch(x, y).unwrap();
+    }
+    let ridge = Ridge::least_squares();
+    let e = rel(
+        &params(&eq.solve(&ridge).unwrap()),
+        &params(&fresh.solve(&ridge).unwrap()),
+    );
+    assert!(e < 1e-12, "{e:e}");
+
+    // Errors: other sizes, or removing more rows than are held; nothing changes.
+    let before = snapshot(&eq);
+    let mut other = NormalEquations::new(n + 1, 1).unwrap();
+    let foreign = other.batch_sums(&xs[..(n + 1) * 2], &ys[..2]).unwrap();
+    assert!(matches!(
+        eq.add_sums(&foreign),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    assert!(matches!(
+        eq.remove_sums(&foreign),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    let (x, y) = rows(0);
+    assert!(matches!(
+        eq.batch_sums(&x[1..], y),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    let mut small = NormalEquations::new(n, 1).unwrap();
+    let sums = small.batch_sums(x, y).unwrap();
+    assert!(matches!(
+        small.remove_sums(&sums),
+        Err(Error::NotEnoughSamples { .. })
+    ));
+    assert_eq!(snapshot(&eq), before);
+}
