@@ -462,12 +462,12 @@ mod tests {
             vec!["--runs", "0"],
             vec!["--decisions", "10"],
             vec!["--eval-episodes", "1"],
-            vec!["--horizon", "5", "--ridge", "-1"],
+            vec!["--ridge=-1"],
             vec!["--threads", "0"],
         ] {
             let mut full = vec!["tmaze_epuck", "--quiet"];
             full.extend(args.iter());
-            let cli = Cli::parse_from(&full);
+            let cli = Cli::try_parse_from(&full).expect("parses");
             assert!(execute(&cli).is_err(), "{args:?} should be rejected");
         }
         assert!(Cli::try_parse_from(["tmaze_epuck", "--conditions", "bogus"]).is_err());
