@@ -27,7 +27,7 @@
 //! for t in 100..2_000 {
 //!     normal_equations.add(&states[t * 100..(t + 1) * 100], &[signal[t - 3]])?;
 //! }
-//! let readout = normal_equations.solve(&Ridge { lambda: 1e-6, ..Ridge::default() })?;
+//! let readout = normal_equations.solve(&Ridge::default())?;
 //! let recalled = readout.predict_scalar(&states[1_999 * 100..])?;
 //! assert!((recalled - signal[1_996]).abs() < 0.2);
 //! # Ok::<(), resq::Error>(())
@@ -100,3 +100,8 @@ pub fn seeded_rng(seed: u64) -> SeededRng {
     use rand::SeedableRng;
     SeededRng::seed_from_u64(seed)
 }
+
+/// The README's code blocks, compiled and run as doctests.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
