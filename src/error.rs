@@ -115,7 +115,11 @@ pub(crate) fn check_len(what: &'static str, expected: usize, found: usize) -> Re
     if expected == found {
         Ok(())
     } else {
-        Err(Error::DimensionMismatch { what, expected, found })
+        Err(Error::DimensionMismatch {
+            what,
+            expected,
+            found,
+        })
     }
 }
 
@@ -133,12 +137,19 @@ mod tests {
     fn helpers_find_the_first_bad_element() {
         assert!(matches!(
             check_finite("x", &[1.0, f64::NAN, f64::INFINITY]),
-            Err(Error::NotFinite { what: "x", index: 1 })
+            Err(Error::NotFinite {
+                what: "x",
+                index: 1
+            })
         ));
         assert!(check_finite("x", &[0.0, -1.0]).is_ok());
         assert!(matches!(
             check_len("y", 3, 2),
-            Err(Error::DimensionMismatch { what: "y", expected: 3, found: 2 })
+            Err(Error::DimensionMismatch {
+                what: "y",
+                expected: 3,
+                found: 2
+            })
         ));
     }
 }

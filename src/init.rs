@@ -1,10 +1,543 @@
-//! STUB — the contract for issue 2 (weight initializers).
-#![allow(missing_docs)]
+//! Weight initializers: the distributions a reservoir's weights are drawn from, sparse
+//! random patterns, and the independent random sub-streams a build draws from.
+//!
+//! Everything here is deterministic given the generator: the same seed gives the same
+//! weights, bit for bit, on every platform (all draws go through [`rand_chacha`]'s
+//! specified ChaCha8 stream and plain IEEE arithmetic).
+//!
+//! ```
+//! use resq::init::WeightDistribution;
+//! let signs = WeightDistribution::Discrete { values: vec![-1.0, 1.0], probabilities: vec![0.5, 0.5] };
+//! signs.validate("weights").unwrap();
+//! let w = signs.sample(&mut resq::seeded_rng(0));
+//! assert!(w == -1.0 || w == 1.0);
+//! ```
+//!
+//! [`rand_chacha`]: rand::rngs::ChaCha8Rng
 
+use crate::{Error, Result, SeededRng};
+use rand::{Rng, RngExt, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
+
+/// Tolerance on `Σ probabilities = 1` for [`WeightDistribution::Discrete`].
+pub const PROBABILITY_SUM_TOLERANCE: f64 = 1e-9;
+
+/// The distribution of a group of weights (W's non-zeros, the input weights, the bias).
+///
+/// | variant | parameters | valid when |
+/// |---|---|---|
+/// | `Discrete` | `values`, `probabilities` | same non-zero length, values finite, probabilities finite, ≥ 0, summing to 1 (± 1e-9) |
+/// | `Uniform` | `low`, `high` | both finite, `low ≤ high`; draws from `[low, high)` |
+/// | `Normal` | `mean`, `std_dev` | both finite, `std_dev ≥ 0` (the standard deviation, not the variance) |
+///
+/// ```
+/// use resq::init::WeightDistribution;
+/// let bias = WeightDistribution::Normal { mean: 0.0, std_dev: 0.2 };
+/// assert_eq!(bias.std_dev(), 0.2);
+/// assert!(WeightDistribution::Uniform { low: 1.0, high: 0.0 }.validate("bias").is_err());
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum WeightDistribution {
-    Discrete { values: Vec<f64>, probabilities: Vec<f64> },
-    Uniform { low: f64, high: f64 },
-    Normal { mean: f64, std_dev: f64 },
+    /// `values[i]` with probability `probabilities[i]` (the paper's ±1 and {−0.14, 0, 0.14}).
+    Discrete {
+        /// The possible values.
+        values: Vec<f64>,
+        /// Their probabilities, same length, summing to 1.
+        probabilities: Vec<f64>,
+    },
+    /// Uniform on `[low, high)` (`low` itself when `low == high`).
+    Uniform {
+        /// Lower bound (inclusive).
+        low: f64,
+        /// Upper bound (exclusive).
+        high: f64,
+    },
+    /// Gaussian with the given mean and standard deviation.
+    Normal {
+        /// Mean.
+        mean: f64,
+        /// Standard deviation (≥ 0).
+        std_dev: f64,
+    },
+}
+
+impl WeightDistribution {
+    /// The paper's recurrent weights: −1 or +1 with probability ½ each.
+    ///
+    /// ```
+    /// assert_eq!(resq::init::WeightDistribution::paper_recurrent().mean(), 0.0);
+    /// ```
+    pub fn paper_recurrent() -> Self {
+        Self::Discrete {
+            values: vec![-1.0, 1.0],
+            probabilities: vec![0.5, 0.5],
+        }
+    }
+
+    /// The paper's input weights: −0.14, 0, +0.14 with probabilities 0.25, 0.5, 0.25.
+    ///
+    /// ```
+    /// let d = resq::init::WeightDistribution::paper_input();
+    /// assert!((d.std_dev() - 0.14 / 2f64.sqrt()).abs() < 1e-15);
+    /// ```
+    pub fn paper_input() -> Self {
+        Self::Discrete {
+            values: vec![-0.14, 0.0, 0.14],
+            probabilities: vec![0.25, 0.5, 0.25],
+        }
+    }
+
+    /// The paper's bias: N(0, 0.2), 0.2 being the standard deviation.
+    ///
+    /// ```
+    /// assert_eq!(resq::init::WeightDistribution::paper_bias().std_dev(), 0.2);
+    /// ```
+    pub fn paper_bias() -> Self {
+        Self::Normal {
+            mean: 0.0,
+            std_dev: 0.2,
+        }
+    }
+
+    /// Checks the parameters; `role` names the config field in the error (`"bias"`).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a bad parameter (negative probability, probabilities
+    /// not summing to 1, `low > high`, negative or non-finite `std_dev`, an empty value
+    /// list); [`Error::DimensionMismatch`] when `values` and `probabilities` differ in
+    /// length; [`Error::NotFinite`] for a NaN or infinite value.
+    ///
+    /// ```
+    /// use resq::{Error, init::WeightDistribution};
+    /// let bad = WeightDistribution::Normal { mean: 0.0, std_dev: -1.0 };
+    /// assert!(matches!(bad.validate("bias"), Err(Error::InvalidParameter { name: "bias", .. })));
+    /// ```
+    pub fn validate(&self, role: &'static str) -> Result<()> {
+        let invalid = |value: String, expected| Error::InvalidParameter {
+            name: role,
+            value,
+            expected,
+        };
+        match self {
+            Self::Discrete {
+                values,
+                probabilities,
+            } => {
+                if values.is_empty() {
+                    return Err(invalid("[]".into(), "at least one value"));
+                }
+                crate::error::check_len(role, values.len(), probabilities.len())?;
+                crate::error::check_finite(role, values)?;
+                if let Some(p) = probabilities
+                    .iter()
+                    .find(|p| !(p.is_finite() && **p >= 0.0))
+                {
+                    return Err(invalid(
+                        format!("probability {p}"),
+                        "finite, non-negative probabilities",
+                    ));
+                }
+                let sum: f64 = probabilities.iter().sum();
+                if (sum - 1.0).abs() > PROBABILITY_SUM_TOLERANCE {
+                    return Err(invalid(
+                        format!("probabilities summing to {sum}"),
+                        "probabilities summing to 1",
+                    ));
+                }
+            }
+            Self::Uniform { low, high } => {
+                if !(low.is_finite() && high.is_finite() && low <= high) {
+                    return Err(invalid(format!("[{low}, {high})"), "finite low <= high"));
+                }
+            }
+            Self::Normal { mean, std_dev } => {
+                if !(mean.is_finite() && std_dev.is_finite() && *std_dev >= 0.0) {
+                    return Err(invalid(
+                        format!("N({mean}, {std_dev})"),
+                        "finite mean and std_dev >= 0",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Draws one value. Cost: one or two draws from `rng` (Discrete: one uniform and a
+    /// linear scan of the values).
+    ///
+    /// The distribution is assumed valid (see [`validate`](Self::validate)); an invalid one
+    /// gives unspecified (but not undefined) values.
+    ///
+    /// ```
+    /// use resq::init::WeightDistribution;
+    /// let u = WeightDistribution::Uniform { low: 2.0, high: 3.0 }.sample(&mut resq::seeded_rng(1));
+    /// assert!((2.0..3.0).contains(&u));
+    /// ```
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> f64 {
+        match self {
+            Self::Discrete {
+                values,
+                probabilities,
+            } => {
+                let u: f64 = rng.random();
+                let mut cumulative = 0.0;
+                for (v, p) in values.iter().zip(probabilities) {
+                    cumulative += p;
+                    if u < cumulative {
+                        return *v;
+                    }
+                }
+                // Rounding left the sum just below 1: the last value with p > 0.
+                let last = probabilities
+                    .iter()
+                    .rposition(|p| *p > 0.0)
+                    .unwrap_or(values.len() - 1);
+                values[last]
+            }
+            Self::Uniform { low, high } => low + (high - low) * rng.random::<f64>(),
+            Self::Normal { mean, std_dev } => {
+                let z: f64 = StandardNormal.sample(rng);
+                mean + std_dev * z
+            }
+        }
+    }
+
+    /// The distribution's mean.
+    ///
+    /// ```
+    /// use resq::init::WeightDistribution;
+    /// assert_eq!(WeightDistribution::Uniform { low: 0.0, high: 2.0 }.mean(), 1.0);
+    /// ```
+    pub fn mean(&self) -> f64 {
+        match self {
+            Self::Discrete {
+                values,
+                probabilities,
+            } => values.iter().zip(probabilities).map(|(v, p)| v * p).sum(),
+            Self::Uniform { low, high } => 0.5 * (low + high),
+            Self::Normal { mean, .. } => *mean,
+        }
+    }
+
+    /// The distribution's standard deviation.
+    ///
+    /// ```
+    /// use resq::init::WeightDistribution;
+    /// assert_eq!(WeightDistribution::paper_recurrent().std_dev(), 1.0);
+    /// ```
+    pub fn std_dev(&self) -> f64 {
+        match self {
+            Self::Discrete {
+                values,
+                probabilities,
+            } => {
+                let mean = self.mean();
+                let var: f64 = values
+                    .iter()
+                    .zip(probabilities)
+                    .map(|(v, p)| p * (v - mean).powi(2))
+                    .sum();
+                var.sqrt()
+            }
+            Self::Uniform { low, high } => (high - low) / 12f64.sqrt(),
+            Self::Normal { std_dev, .. } => *std_dev,
+        }
+    }
+}
+
+/// The independent random sub-streams of one reservoir build.
+///
+/// A build draws one 256-bit key from the caller's generator and derives a ChaCha8 stream
+/// per weight group from it, so changing, say, the density of W leaves the input weights
+/// and the bias unchanged.
+///
+/// ```
+/// use resq::init::{Stream, SubStreams};
+/// use rand::RngExt;
+/// let streams = SubStreams::new(&mut resq::seeded_rng(0));
+/// let a: u64 = streams.stream(Stream::Bias).random();
+/// let b: u64 = streams.stream(Stream::Bias).random();
+/// assert_eq!(a, b);
+/// ```
+#[derive(Debug, Clone)]
+pub struct SubStreams {
+    key: [u8; 32],
+}
+
+/// The weight groups that get their own random stream (see [`SubStreams`]).
+///
+/// ```
+/// assert_ne!(resq::init::Stream::Pattern as u64, resq::init::Stream::Bias as u64);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stream {
+    /// Positions of W's non-zeros.
+    Pattern = 0,
+    /// Values of W's non-zeros.
+    Values = 1,
+    /// Positions of the input weights that are drawn.
+    Input = 2,
+    /// Bias.
+    Bias = 3,
+    /// Values of the input weights.
+    InputValues = 4,
+}
+
+impl SubStreams {
+    /// Draws the key from `rng` (32 bytes).
+    ///
+    /// ```
+    /// let _ = resq::init::SubStreams::new(&mut resq::seeded_rng(7));
+    /// ```
+    pub fn new<R: Rng + ?Sized>(rng: &mut R) -> Self {
+        let mut key = [0u8; 32];
+        rng.fill_bytes(&mut key);
+        Self { key }
+    }
+
+    /// A fresh generator for `which`; calling it twice gives the same sequence.
+    ///
+    /// ```
+    /// use resq::init::{Stream, SubStreams};
+    /// let s = SubStreams::new(&mut resq::seeded_rng(0));
+    /// let _rng = s.stream(Stream::Values);
+    /// ```
+    pub fn stream(&self, which: Stream) -> SeededRng {
+        let mut rng = SeededRng::from_seed(self.key);
+        rng.set_stream(which as u64);
+        rng
+    }
+}
+
+/// A sparse matrix in compressed sparse row form, f64 values, sorted column indices.
+///
+/// ```
+/// use resq::init::Csr;
+/// let m = Csr { rows: 2, cols: 2, row_ptr: vec![0, 1, 2], col_idx: vec![1, 0], values: vec![2.0, 3.0] };
+/// assert_eq!(m.to_dense(), vec![0.0, 2.0, 3.0, 0.0]);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Csr {
+    /// Number of rows.
+    pub rows: usize,
+    /// Number of columns.
+    pub cols: usize,
+    /// `row_ptr[i]..row_ptr[i + 1]` indexes row `i`'s entries; length `rows + 1`.
+    pub row_ptr: Vec<usize>,
+    /// Column of each entry, strictly increasing within a row.
+    pub col_idx: Vec<u32>,
+    /// Value of each entry.
+    pub values: Vec<f64>,
+}
+
+impl Csr {
+    /// Number of stored entries.
+    ///
+    /// ```
+    /// let m = resq::init::Csr { rows: 1, cols: 1, row_ptr: vec![0, 0], col_idx: vec![], values: vec![] };
+    /// assert_eq!(m.nnz(), 0);
+    /// ```
+    pub fn nnz(&self) -> usize {
+        self.values.len()
+    }
+
+    /// `y = A x`, O(nnz).
+    ///
+    /// # Panics
+    /// If `x.len() != cols` or `y.len() != rows`.
+    ///
+    /// ```
+    /// use resq::init::Csr;
+    /// let m = Csr { rows: 1, cols: 2, row_ptr: vec![0, 2], col_idx: vec![0, 1], values: vec![1.0, 2.0] };
+    /// let mut y = [0.0];
+    /// m.mul_vec(&[3.0, 4.0], &mut y);
+    /// assert_eq!(y, [11.0]);
+    /// ```
+    pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        assert_eq!(x.len(), self.cols, "x length");
+        assert_eq!(y.len(), self.rows, "y length");
+        for (r, out) in y.iter_mut().enumerate() {
+            let range = self.row_ptr[r]..self.row_ptr[r + 1];
+            *out = self.col_idx[range.clone()]
+                .iter()
+                .zip(&self.values[range])
+                .map(|(&c, v)| v * x[c as usize])
+                .sum();
+        }
+    }
+
+    /// The matrix as a dense row-major `rows × cols` vector. O(rows·cols).
+    ///
+    /// ```
+    /// let m = resq::init::Csr { rows: 1, cols: 2, row_ptr: vec![0, 1], col_idx: vec![1], values: vec![5.0] };
+    /// assert_eq!(m.to_dense(), vec![0.0, 5.0]);
+    /// ```
+    pub fn to_dense(&self) -> Vec<f64> {
+        let mut dense = vec![0.0; self.rows * self.cols];
+        for r in 0..self.rows {
+            for k in self.row_ptr[r]..self.row_ptr[r + 1] {
+                dense[r * self.cols + self.col_idx[k] as usize] = self.values[k];
+            }
+        }
+        dense
+    }
+
+    /// Checks the structure: lengths, `row_ptr` monotone from 0 to nnz, columns in bounds
+    /// and strictly increasing in each row, values finite.
+    ///
+    /// # Errors
+    /// [`Error::InvalidModel`] naming the first broken invariant.
+    ///
+    /// ```
+    /// let bad = resq::init::Csr { rows: 1, cols: 1, row_ptr: vec![0, 1], col_idx: vec![3], values: vec![1.0] };
+    /// assert!(bad.validate().is_err());
+    /// ```
+    pub fn validate(&self) -> Result<()> {
+        let fail = |reason: String| {
+            Err(Error::InvalidModel {
+                what: "recurrent weights (CSR)",
+                reason,
+            })
+        };
+        if self.row_ptr.len() != self.rows + 1 {
+            return fail(format!(
+                "row_ptr has {} entries, expected {}",
+                self.row_ptr.len(),
+                self.rows + 1
+            ));
+        }
+        if self.col_idx.len() != self.values.len() {
+            return fail(format!(
+                "{} column indices for {} values",
+                self.col_idx.len(),
+                self.values.len()
+            ));
+        }
+        if self.row_ptr[0] != 0 || self.row_ptr[self.rows] != self.nnz() {
+            return fail(format!("row_ptr must run from 0 to {}", self.nnz()));
+        }
+        for r in 0..self.rows {
+            let (start, end) = (self.row_ptr[r], self.row_ptr[r + 1]);
+            if start > end {
+                return fail(format!("row_ptr decreases at row {r}"));
+            }
+            let cols = &self.col_idx[start..end];
+            if let Some(&c) = cols.iter().find(|&&c| c as usize >= self.cols) {
+                return fail(format!(
+                    "column index {c} out of bounds in row {r} ({} columns)",
+                    self.cols
+                ));
+            }
+            if cols.windows(2).any(|w| w[0] >= w[1]) {
+                return fail(format!(
+                    "column indices of row {r} are not strictly increasing"
+                ));
+            }
+        }
+        if let Some(k) = self.values.iter().position(|v| !v.is_finite()) {
+            return fail(format!("non-finite value at entry {k}"));
+        }
+        Ok(())
+    }
+}
+
+/// A random `rows × cols` sparsity pattern: each entry present independently with
+/// probability `density`, values from `values` drawn in row-major order of the pattern.
+///
+/// Positions come from `pattern_rng` by geometric skipping (O(nnz) draws, not O(rows·cols)),
+/// values from `value_rng`, so the value distribution does not move the pattern.
+///
+/// ```
+/// use resq::init::{random_sparse, WeightDistribution};
+/// let m = random_sparse(50, 50, 0.1, &WeightDistribution::paper_recurrent(),
+///     &mut resq::seeded_rng(0), &mut resq::seeded_rng(1));
+/// assert!(m.validate().is_ok());
+/// assert!(m.nnz() > 150 && m.nnz() < 350);
+/// ```
+pub fn random_sparse<R1: Rng + ?Sized, R2: Rng + ?Sized>(
+    rows: usize,
+    cols: usize,
+    density: f64,
+    values: &WeightDistribution,
+    pattern_rng: &mut R1,
+    value_rng: &mut R2,
+) -> Csr {
+    let total = rows * cols;
+    let mut row_ptr = Vec::with_capacity(rows + 1);
+    let mut col_idx = Vec::with_capacity((total as f64 * density * 1.05) as usize + 16);
+    row_ptr.push(0);
+    let mut flat = next_present(0, density, pattern_rng);
+    for r in 0..rows {
+        let row_end = (r + 1) * cols;
+        while flat < row_end {
+            col_idx.push((flat - r * cols) as u32);
+            flat = next_present(flat + 1, density, pattern_rng);
+        }
+        row_ptr.push(col_idx.len());
+    }
+    let values = (0..col_idx.len())
+        .map(|_| values.sample(value_rng))
+        .collect();
+    Csr {
+        rows,
+        cols,
+        row_ptr,
+        col_idx,
+        values,
+    }
+}
+
+/// The first flat position `≥ from` that is present, with geometric gaps.
+fn next_present<R: Rng + ?Sized>(from: usize, density: f64, rng: &mut R) -> usize {
+    if density >= 1.0 {
+        return from;
+    }
+    // P(gap = g) = (1-p)^g p: g = floor(ln U / ln(1-p)), U uniform in (0, 1].
+    let u: f64 = 1.0 - rng.random::<f64>();
+    let gap = (u.ln() / (-density).ln_1p()).floor();
+    from.saturating_add(if gap < usize::MAX as f64 {
+        gap as usize
+    } else {
+        usize::MAX
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn geometric_skipping_has_the_right_density() {
+        let (rows, cols, p) = (300, 300, 0.05);
+        let m = random_sparse(
+            rows,
+            cols,
+            p,
+            &WeightDistribution::paper_recurrent(),
+            &mut crate::seeded_rng(3),
+            &mut crate::seeded_rng(4),
+        );
+        let total = (rows * cols) as f64;
+        let sd = (total * p * (1.0 - p)).sqrt();
+        assert!(
+            (m.nnz() as f64 - total * p).abs() < 5.0 * sd,
+            "nnz {}",
+            m.nnz()
+        );
+        m.validate().unwrap();
+    }
+
+    #[test]
+    fn full_density_fills_everything() {
+        let m = random_sparse(
+            7,
+            5,
+            1.0,
+            &WeightDistribution::paper_bias(),
+            &mut crate::seeded_rng(0),
+            &mut crate::seeded_rng(0),
+        );
+        assert_eq!(m.nnz(), 35);
+    }
 }
