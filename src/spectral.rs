@@ -196,15 +196,15 @@ fn complex_eigen(h: faer::MatRef<'_, c64>) -> Result<(Vec<c64>, faer::Mat<c64>)>
 ///
 /// | field | default | meaning |
 /// |---|---|---|
-/// | `basis` | 30 | Krylov basis size m (capped at n) |
-/// | `kept` | 12 | Ritz vectors kept at each implicit restart (k < m) |
+/// | `basis` | 40 | Krylov basis size m (capped at n) |
+/// | `kept` | 15 | Ritz vectors kept at each implicit restart (k < m) |
 /// | `tolerance` | 1e-12 | accept when `‖A y − θ y‖ ≤ tolerance · |θ|` for the dominant Ritz pair |
 /// | `max_restarts` | 1000 | then [`Error::NoConvergence`] |
 /// | `shift` | 0 | compute `max |λ + shift|` instead of `max |λ|` |
 ///
 /// ```
 /// let o = resq::spectral::ArnoldiOptions { basis: 40, ..Default::default() };
-/// assert_eq!(o.kept, 12);
+/// assert_eq!(o.kept, 15);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArnoldiOptions {
@@ -255,34 +255,88 @@ impl Default for ArnoldiOptions {
 /// ```
 pub fn arnoldi_radius<F: FnMut(&[f64], &mut [f64])>(
     n: usize,
-    mut matvec: F,
+    matvec: F,
     options: &ArnoldiOptions,
 ) -> Result<f64> {
+    arnoldi(n, matvec, options).map(|report| report.radius)
+}
+
+/// What [`arnoldi`] found and what it cost.
+///
+/// ```
+/// let r = resq::spectral::arnoldi(3, |x, y| y.copy_from_slice(x), &Default::default()).unwrap();
+/// assert!((r.radius - 1.0).abs() < 1e-12);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArnoldiReport {
+    /// `max |λ + shift|`.
+    pub radius: f64,
+    /// Restarts performed (0 if the first factorization converged).
+    pub restarts: usize,
+    /// Products with A (each complex product counts as two).
+    pub products: usize,
+    /// Relative residual of the accepted Ritz pair.
+    pub residual: f64,
+}
+
+/// [`arnoldi_radius`] with its cost: same arguments, same errors.
+///
+/// # Errors
+/// As [`arnoldi_radius`].
+///
+/// ```
+/// let diag = [0.5, -2.0];
+/// let r = resq::spectral::arnoldi(2, |x, y| { y[0] = diag[0] * x[0]; y[1] = diag[1] * x[1] }, &Default::default()).unwrap();
+/// assert!((r.radius - 2.0).abs() < 1e-12 && r.products >= 2);
+/// ```
+pub fn arnoldi<F: FnMut(&[f64], &mut [f64])>(
+    n: usize,
+    mut matvec: F,
+    options: &ArnoldiOptions,
+) -> Result<ArnoldiReport> {
     validate_options(options)?;
     if n == 0 {
-        return Ok(0.0);
+        return Ok(ArnoldiReport {
+            radius: 0.0,
+            restarts: 0,
+            products: 0,
+            residual: 0.0,
+        });
     }
     let m = options.basis.min(n);
     if m < 2 {
         // n == 1: the matrix is its own eigenvalue.
         let mut y = [0.0];
         matvec(&[1.0], &mut y);
-        return Ok((y[0] + options.shift).abs());
+        let radius = (y[0] + options.shift).abs();
+        return Ok(ArnoldiReport {
+            radius,
+            restarts: 0,
+            products: 1,
+            residual: 0.0,
+        });
     }
     let k = options.kept.min(m - 1);
     let mut arnoldi = Arnoldi::new(n, m, options.shift);
     arnoldi.start();
     let mut residual = f64::INFINITY;
     let mut filled = 0;
-    for _restart in 0..options.max_restarts {
+    let mut products = 0;
+    for restart in 0..options.max_restarts {
         arnoldi.extend(filled, &mut matvec);
+        products += 2 * (m - filled);
         let (ritz, vectors) = complex_eigen(arnoldi.h.as_ref())?;
         let order = order_by_modulus(&ritz);
         let best = order[0];
         let theta = ritz[best].norm();
         residual = arnoldi.ritz_residual(vectors.col(best)) / theta.max(f64::MIN_POSITIVE);
         if residual <= options.tolerance {
-            return Ok(theta);
+            return Ok(ArnoldiReport {
+                radius: theta,
+                restarts: restart,
+                products,
+                residual,
+            });
         }
         let shifts: Vec<c64> = order[k..].iter().map(|&i| ritz[i]).collect();
         arnoldi.restart(k, &shifts);
@@ -429,33 +483,41 @@ impl Arnoldi {
         0.0
     }
 
-    /// Classical Gram–Schmidt with one re-orthogonalization of `work` against the first
-    /// `columns` basis vectors; the coefficients go to `self.coeffs`. Returns `‖work‖`.
+    /// Classical Gram–Schmidt of `work` against the first `columns` basis vectors, with a
+    /// second pass only when the first lost more than 30 % of the norm (DGKS criterion);
+    /// the coefficients go to `self.coeffs`. Returns `‖work‖`.
     fn orthogonalize(&mut self, columns: usize) -> f64 {
-        let n = self.n;
         self.coeffs[..columns].fill(c64::new(0.0, 0.0));
+        let mut before = norm2(&self.work_re, &self.work_im);
         for _pass in 0..2 {
-            for c in 0..columns {
-                let (vr, vi) = (&self.re[c * n..(c + 1) * n], &self.im[c * n..(c + 1) * n]);
-                // <v, w> = Σ conj(v) w
-                let (mut dr, mut di) = (0.0, 0.0);
-                for i in 0..n {
-                    dr += vr[i] * self.work_re[i] + vi[i] * self.work_im[i];
-                    di += vr[i] * self.work_im[i] - vi[i] * self.work_re[i];
-                }
-                for i in 0..n {
-                    self.work_re[i] -= dr * vr[i] - di * vi[i];
-                    self.work_im[i] -= dr * vi[i] + di * vr[i];
-                }
-                self.coeffs[c] += c64::new(dr, di);
+            self.project_out(columns);
+            let after = norm2(&self.work_re, &self.work_im);
+            if after > 0.7 * before {
+                return after;
             }
+            before = after;
         }
-        self.work_re
-            .iter()
-            .chain(&self.work_im)
-            .map(|v| v * v)
-            .sum::<f64>()
-            .sqrt()
+        before
+    }
+
+    /// `work −= V h` with `h = Vᴴ work` (one classical Gram–Schmidt pass).
+    fn project_out(&mut self, columns: usize) {
+        let n = self.n;
+        for c in 0..columns {
+            let (vr, vi) = (&self.re[c * n..(c + 1) * n], &self.im[c * n..(c + 1) * n]);
+            let h = conj_dot(vr, vi, &self.work_re, &self.work_im);
+            for (((wr, wi), &ar), &ai) in self
+                .work_re
+                .iter_mut()
+                .zip(self.work_im.iter_mut())
+                .zip(vr)
+                .zip(vi)
+            {
+                *wr -= h.re * ar - h.im * ai;
+                *wi -= h.re * ai + h.im * ar;
+            }
+            self.coeffs[c] += h;
+        }
     }
 
     /// Stores `work / norm` as basis vector `j` (zero if `norm == 0`).
@@ -587,6 +649,32 @@ fn shifted_qr_step(h: &mut faer::Mat<c64>, q: &mut faer::Mat<c64>, mu: c64) {
     }
 }
 
+/// `Σ conj(v) w` for v = vr + i vi, w = wr + i wi, with four independent lanes so that
+/// the loop vectorizes (fixed order: deterministic).
+fn conj_dot(vr: &[f64], vi: &[f64], wr: &[f64], wi: &[f64]) -> c64 {
+    let (mut re, mut im) = ([0.0f64; 4], [0.0f64; 4]);
+    let chunks = vr.len() / 4 * 4;
+    for k in (0..chunks).step_by(4) {
+        for l in 0..4 {
+            let i = k + l;
+            re[l] += vr[i] * wr[i] + vi[i] * wi[i];
+            im[l] += vr[i] * wi[i] - vi[i] * wr[i];
+        }
+    }
+    for i in chunks..vr.len() {
+        re[0] += vr[i] * wr[i] + vi[i] * wi[i];
+        im[0] += vr[i] * wi[i] - vi[i] * wr[i];
+    }
+    c64::new(
+        (re[0] + re[1]) + (re[2] + re[3]),
+        (im[0] + im[1]) + (im[2] + im[3]),
+    )
+}
+
+fn norm2(re: &[f64], im: &[f64]) -> f64 {
+    conj_dot(re, im, re, im).re.sqrt()
+}
+
 /// Deterministic values in [−1, 1) from splitmix64.
 fn fill_pseudo_random(out: &mut [f64], seed: u64) {
     let mut state = seed;
@@ -679,7 +767,7 @@ mod tests {
                 ..Default::default()
             },
             ArnoldiOptions {
-                kept: 30,
+                kept: 40,
                 ..Default::default()
             },
             ArnoldiOptions {

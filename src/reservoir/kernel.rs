@@ -395,8 +395,8 @@ fn tanh_taylor(x: f64) -> f64 {
 fn exp_negative(y: f64) -> f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
     // fdlibm's split of ln 2: k · LN2_HI is exact for |k| < 2^11.
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
     // Adding 1.5·2^52 rounds to an integer and leaves it in the low mantissa bits.
     const MAGIC: f64 = 6_755_399_441_055_744.0;
     let shifted = y * LOG2E + MAGIC;

@@ -267,7 +267,7 @@ impl ReservoirConfig {
             &mut streams.stream(Stream::Values),
         );
         let rho0 = measure_radius(&w, 0.0, self.spectral)?;
-        if !(rho0 > 0.0) {
+        if rho0.is_nan() || rho0 <= 0.0 {
             return Err(Error::InvalidParameter {
                 name: "spectral_radius",
                 value: self.spectral_radius.to_string(),

@@ -123,7 +123,7 @@ fn check_radii(config: &ReservoirConfig, w: &Csr, rho: f64, effective: f64) -> R
                 ),
             ));
         }
-    } else if !((rho - target).abs() <= RADIUS_TOLERANCE * target) {
+    } else if (rho - target).abs() > RADIUS_TOLERANCE * target || rho.is_nan() {
         return Err(model(
             "spectral radius",
             format!("stored ρ = {rho}, config target {target}"),
