@@ -196,15 +196,15 @@ fn complex_eigen(h: faer::MatRef<'_, c64>) -> Result<(Vec<c64>, faer::Mat<c64>)>
 ///
 /// | field | default | meaning |
 /// |---|---|---|
-/// | `basis` | 40 | Krylov basis size m (capped at n) |
-/// | `kept` | 15 | Ritz vectors kept at each implicit restart (k < m) |
+/// | `basis` | 60 | Krylov basis size m (capped at n) |
+/// | `kept` | 20 | Ritz vectors kept at each implicit restart (k < m) |
 /// | `tolerance` | 1e-12 | accept when `‖A y − θ y‖ ≤ tolerance · |θ|` for the dominant Ritz pair |
 /// | `max_restarts` | 1000 | then [`Error::NoConvergence`] |
 /// | `shift` | 0 | compute `max |λ + shift|` instead of `max |λ|` |
 ///
 /// ```
-/// let o = resq::spectral::ArnoldiOptions { basis: 40, ..Default::default() };
-/// assert_eq!(o.kept, 15);
+/// let o = resq::spectral::ArnoldiOptions { basis: 80, ..Default::default() };
+/// assert_eq!(o.kept, 20);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArnoldiOptions {
@@ -223,8 +223,8 @@ pub struct ArnoldiOptions {
 impl Default for ArnoldiOptions {
     fn default() -> Self {
         Self {
-            basis: 30,
-            kept: 12,
+            basis: 60,
+            kept: 20,
             tolerance: 1e-12,
             max_restarts: 1000,
             shift: 0.0,
@@ -767,7 +767,7 @@ mod tests {
                 ..Default::default()
             },
             ArnoldiOptions {
-                kept: 40,
+                kept: 60,
                 ..Default::default()
             },
             ArnoldiOptions {

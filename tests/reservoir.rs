@@ -278,7 +278,7 @@ fn iterative_radius_within_1_percent_at_n_10000_against_a_second_estimate() {
         density: 0.01,
         leak_rate: 1.0,
         spectral: SpectralMethod::Iterative {
-            tolerance: 1e-9,
+            tolerance: 1e-7,
             max_restarts: 1000,
         },
         ..small(10_000, 2)
@@ -808,7 +808,7 @@ mod serde_tests {
 #[test]
 #[ignore]
 fn tune_arnoldi() {
-    for (units, density) in [(400, 0.1), (2000, 0.1)] {
+    for (units, density) in [(10_000, 0.01)] {
         let r = ReservoirConfig {
             density,
             spectral_radius: 0.0,

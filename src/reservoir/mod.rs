@@ -365,7 +365,7 @@ impl Reservoir {
     /// The configuration it was built from.
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 8, inputs: 1, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 8, inputs: 1, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// assert_eq!(r.config().units, 8);
     /// # Ok::<(), resq::Error>(())
     /// ```
@@ -376,7 +376,7 @@ impl Reservoir {
     /// Number of units n.
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 8, inputs: 1, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 8, inputs: 1, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// assert_eq!(r.units(), 8);
     /// # Ok::<(), resq::Error>(())
     /// ```
@@ -387,7 +387,7 @@ impl Reservoir {
     /// Input dimension.
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 8, inputs: 3, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 8, inputs: 3, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// assert_eq!(r.inputs(), 3);
     /// # Ok::<(), resq::Error>(())
     /// ```
@@ -446,7 +446,7 @@ impl Reservoir {
     /// A zero state (x = 0) of the right size.
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 8, inputs: 1, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 8, inputs: 1, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// assert_eq!(r.zero_state().as_slice(), &[0.0; 8]);
     /// # Ok::<(), resq::Error>(())
     /// ```
@@ -463,7 +463,7 @@ impl Reservoir {
     /// on error.
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 8, inputs: 2, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 8, inputs: 2, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// let mut x = r.zero_state();
     /// r.step(&mut x, &[1.0, 0.0])?;
     /// assert!(r.step(&mut x, &[f64::NAN, 0.0]).is_err());
@@ -486,7 +486,7 @@ impl Reservoir {
     /// slice index out of bounds).
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 8, inputs: 1, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 8, inputs: 1, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// let mut x = r.zero_state();
     /// r.step_unchecked(&mut x, &[0.3]);
     /// # Ok::<(), resq::Error>(())
@@ -529,7 +529,7 @@ impl Reservoir {
     /// dimension; [`Error::NotFinite`] for a NaN or infinite input.
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 5, inputs: 2, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 5, inputs: 2, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// let states = r.run(&[1.0, 0.0, 0.0, 1.0])?;
     /// assert_eq!(states.len(), 2 * 5);
     /// # Ok::<(), resq::Error>(())
@@ -633,7 +633,7 @@ impl Reservoir {
     /// through a slice index out of bounds in release builds).
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 10, inputs: 2, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 10, inputs: 2, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// let mut out = resq::Candidates::new();
     /// r.candidates_unchecked(&r.zero_state(), &[0.0, 0.0], &[1], &[-1.0, 1.0], &mut out);
     /// assert_eq!(out.len(), 2);
@@ -679,7 +679,7 @@ impl Reservoir {
     /// The rescaled W as a dense row-major n × n f64 matrix. O(n²) memory.
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 10, inputs: 1, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 10, inputs: 1, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// assert_eq!(r.weights_dense().len(), 100);
     /// # Ok::<(), resq::Error>(())
     /// ```
@@ -690,7 +690,7 @@ impl Reservoir {
     /// W_in, row-major units × inputs.
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 10, inputs: 2, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 10, inputs: 2, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// assert!(r.input_weights().iter().all(|w| [-0.14, 0.0, 0.14].contains(w)));
     /// # Ok::<(), resq::Error>(())
     /// ```
@@ -701,7 +701,7 @@ impl Reservoir {
     /// The bias b (length n).
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 10, inputs: 2, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 10, inputs: 2, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// assert_eq!(r.bias().len(), 10);
     /// # Ok::<(), resq::Error>(())
     /// ```
@@ -873,7 +873,7 @@ impl Candidates {
     /// If `i >= len()`.
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 4, inputs: 1, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 4, inputs: 1, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// let mut c = resq::Candidates::new();
     /// r.candidates(&r.zero_state(), &[0.0], &[0], &[1.0], &mut c)?;
     /// assert_eq!(c.state(0).len(), 4);
@@ -890,7 +890,7 @@ impl Candidates {
     /// If `i >= len()` or `state` has another number of units.
     ///
     /// ```
-    /// let r = resq::ReservoirConfig { units: 4, inputs: 1, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let r = resq::ReservoirConfig { units: 4, inputs: 1, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// let (mut x, mut c) = (r.zero_state(), resq::Candidates::new());
     /// r.candidates(&x, &[0.0], &[0], &[-1.0, 1.0], &mut c)?;
     /// c.commit(1, &mut x);
