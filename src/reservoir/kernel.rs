@@ -290,18 +290,86 @@ pub(crate) fn activate(values: &mut [f64], activation: Activation) {
 
 /// `out = (1 − α) x + α a`, element-wise (the leak of eq. (5)).
 pub(crate) fn leak(x: &[f64], activated: &[f64], alpha: f64, out: &mut [f64]) {
+    dispatch!(
+        leak_portable,
+        leak_avx2,
+        leak_avx512,
+        (x, activated, alpha, out)
+    )
+}
+
+#[inline(always)]
+fn leak_portable(x: &[f64], activated: &[f64], alpha: f64, out: &mut [f64]) {
     let keep = 1.0 - alpha;
     for ((o, &xi), &ai) in out.iter_mut().zip(x).zip(activated) {
         *o = keep * xi + alpha * ai;
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn leak_avx2(x: &[f64], activated: &[f64], alpha: f64, out: &mut [f64]) {
+    leak_portable(x, activated, alpha, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn leak_avx512(x: &[f64], activated: &[f64], alpha: f64, out: &mut [f64]) {
+    leak_portable(x, activated, alpha, out)
+}
+
 /// `x = (1 − α) x + α a` in place.
 pub(crate) fn leak_in_place(x: &mut [f64], activated: &[f64], alpha: f64) {
+    dispatch!(
+        leak_in_place_portable,
+        leak_in_place_avx2,
+        leak_in_place_avx512,
+        (x, activated, alpha)
+    )
+}
+
+#[inline(always)]
+fn leak_in_place_portable(x: &mut [f64], activated: &[f64], alpha: f64) {
     let keep = 1.0 - alpha;
     for (xi, &ai) in x.iter_mut().zip(activated) {
         *xi = keep * *xi + alpha * ai;
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn leak_in_place_avx2(x: &mut [f64], activated: &[f64], alpha: f64) {
+    leak_in_place_portable(x, activated, alpha)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn leak_in_place_avx512(x: &mut [f64], activated: &[f64], alpha: f64) {
+    leak_in_place_portable(x, activated, alpha)
+}
+
+/// `y += a · x` (an input column times its input value), element-wise, no FMA.
+pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+    dispatch!(axpy_portable, axpy_avx2, axpy_avx512, (y, a, x))
+}
+
+#[inline(always)]
+fn axpy_portable(y: &mut [f64], a: f64, x: &[f64]) {
+    for (yi, &xi) in y.iter_mut().zip(x) {
+        *yi += xi * a;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn axpy_avx2(y: &mut [f64], a: f64, x: &[f64]) {
+    axpy_portable(y, a, x)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn axpy_avx512(y: &mut [f64], a: f64, x: &[f64]) {
+    axpy_portable(y, a, x)
 }
 
 /// [`fast_tanh`] over a slice, vectorized with the widest instruction set available.
@@ -474,6 +542,19 @@ mod tests {
         let mut dispatched = base.clone();
         tanh_slice(&mut dispatched);
         assert_eq!(portable, dispatched);
+
+        let other: Vec<f64> = base.iter().map(|v| v.sin()).collect();
+        let (mut a1, mut a2) = (base.clone(), base.clone());
+        axpy_portable(&mut a1, 0.37, &other);
+        axpy(&mut a2, 0.37, &other);
+        assert_eq!(a1, a2);
+        let (mut l1, mut l2) = (vec![0.0; base.len()], vec![0.0; base.len()]);
+        leak_portable(&base, &other, 0.1, &mut l1);
+        leak(&base, &other, 0.1, &mut l2);
+        assert_eq!(l1, l2);
+        leak_in_place(&mut a1, &other, 0.1);
+        leak_in_place_portable(&mut a2, &other, 0.1);
+        assert_eq!(a1, a2);
 
         let n = 37;
         let w: Vec<f32> = (0..n * n).map(|i| ((i * 7919) % 13) as f32 - 6.0).collect();
