@@ -31,9 +31,9 @@ pub enum WeightLayout {
     Dense,
 }
 
-/// Above this density a single-magnitude W is faster dense (measured crossover ≈ 0.35).
+/// Above this density a single-magnitude W is faster dense (crossover ≈ 0.35, from a probe at n = 400).
 const SIGNED_DENSE_THRESHOLD: f64 = 0.35;
-/// Above this density a general W is faster dense (measured crossover ≈ 0.15).
+/// Above this density a general W is faster dense (crossover ≈ 0.15, from a probe at n = 400).
 const SPARSE_DENSE_THRESHOLD: f64 = 0.15;
 /// `Auto` never picks dense above this size (the f32 copy would take n² · 4 bytes).
 const AUTO_DENSE_MAX_UNITS: usize = 4096;

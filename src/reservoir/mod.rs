@@ -201,8 +201,9 @@ impl ReservoirConfig {
     /// [`SubStreams`]), rescales W to the target spectral radius and lays it out.
     ///
     /// Same seed, same reservoir, bit for bit. Cost: O(nnz(W) + n · inputs) draws plus the
-    /// spectral radius (twice: ρ(W) and the leaky map's, unless α = 1 or ρ = 0); about
-    /// 5 ms for the paper's reservoir.
+    /// spectral radius (twice: ρ(W) and the leaky map's, unless α = 1 or ρ = 0): currently
+    /// ≈ 150 ms for the paper's reservoir, ≈ 2.3 s for n = 2000 at 10 %, ≈ 22 s for n = 10 000 at 1 %
+    /// (2-core machine, dominated by the Arnoldi runs).
     ///
     /// # Errors
     /// Validation errors; [`Error::NoConvergence`] if the iterative spectral radius does not
