@@ -1006,7 +1006,7 @@ impl FittedQ {
                 }),
             );
         }
-        if self.decisions % self.config.retrain_every == 0 {
+        if self.decisions.is_multiple_of(self.config.retrain_every) {
             flow = merge(flow, self.refit(observer)?);
         }
         Ok((report, flow))
@@ -1058,7 +1058,7 @@ impl FittedQ {
             .sync(&mut self.accumulator, self.decisions, self.config.window)?;
         let removed = before - self.window.len();
         self.refits += 1;
-        if self.config.rebuild_every > 0 && self.refits % self.config.rebuild_every == 0 {
+        if self.config.rebuild_every > 0 && self.refits.is_multiple_of(self.config.rebuild_every) {
             self.window.rebuild(&mut self.accumulator)?;
         }
         if self.window.len() == 0 {
