@@ -92,6 +92,9 @@ pub struct ConditionStats {
     pub greedy: [(f64, f64); 2],
     /// Final goals per 2 000 per cue: (mean, std) over runs.
     pub final_goals: [(f64, f64); 2],
+    /// Share of the final goals that went to each run's preferred cue: (mean, std) over
+    /// runs; 0.5 is balanced, 1 is one side only.
+    pub preferred_share: (f64, f64),
     /// Mean wall time per run, s.
     pub wall_per_run: f64,
     pub greedy_per_run: Vec<[f64; 2]>,
@@ -115,6 +118,18 @@ pub fn condition_stats(conditions: &[Condition], results: &[RunResult]) -> Vec<C
                 runs: rs.len(),
                 greedy: per_cue(&|r| r.greedy_success),
                 final_goals: per_cue(&final_goals),
+                preferred_share: mean_std(
+                    &rs.iter()
+                        .map(|r| {
+                            let g = final_goals(r);
+                            if g[0] + g[1] > 0.0 {
+                                g[0].max(g[1]) / (g[0] + g[1])
+                            } else {
+                                0.5
+                            }
+                        })
+                        .collect::<Vec<_>>(),
+                ),
                 wall_per_run: rs.iter().map(|r| r.wall.as_secs_f64()).sum::<f64>()
                     / rs.len() as f64,
                 greedy_per_run: rs.iter().map(|r| r.greedy_success).collect(),
@@ -147,6 +162,7 @@ pub fn write_summary(
                 "greedy_success_std": {"left": s.greedy[0].1, "right": s.greedy[1].1},
                 "greedy_success_per_run": s.greedy_per_run.iter().map(|g| json!({"left": g[0], "right": g[1]})).collect::<Vec<_>>(),
                 "final_goals_per_2000": {"left": pair(s.final_goals[0]), "right": pair(s.final_goals[1])},
+                "preferred_cue_share_of_final_goals": pair(s.preferred_share),
                 "wall_seconds_per_run": s.wall_per_run,
                 "runs_detail": s.timing_per_run.iter().map(|&(seed, wall, refit)| json!({"seed": seed, "wall_seconds": wall, "refit_seconds": refit})).collect::<Vec<_>>(),
             }),
@@ -170,21 +186,22 @@ pub fn table(stats: &[ConditionStats], wall_seconds: f64) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
-        "| condition | runs | greedy success left | greedy success right | final goals/2000 left | final goals/2000 right | s per run |"
+        "| condition | runs | greedy success left | greedy success right | final goals/2000 left | final goals/2000 right | preferred-cue share | s per run |"
     );
-    let _ = writeln!(t, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(t, "|---|---|---|---|---|---|---|---|");
     for s in stats {
         let pct = |v: (f64, f64)| format!("{:.1} ± {:.1} %", 100.0 * v.0, 100.0 * v.1);
         let goals = |v: (f64, f64)| format!("{:.1} ± {:.1}", v.0, v.1);
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {} | {} | {} | {:.1} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {:.1} |",
             s.condition.name(),
             s.runs,
             pct(s.greedy[0]),
             pct(s.greedy[1]),
             goals(s.final_goals[0]),
             goals(s.final_goals[1]),
+            pct(s.preferred_share),
             s.wall_per_run
         );
     }

@@ -24,13 +24,23 @@ fn cue_colour(side: Side) -> RGBColor {
     }
 }
 
+/// One line of a goals panel: its label, colour, and the goals of a run in a bin.
+type GoalSeries<'a> = (&'static str, RGBColor, &'a dyn Fn(&RunResult, usize) -> f64);
+
 /// Fig. 5: mean ± std over runs of goals per bin, left and right cue, one panel per
-/// condition.
+/// condition (the paper's panels); then, for each control condition, a panel split by
+/// each run's *preferred* cue instead — a memoryless agent masters one side, but which
+/// side differs from run to run, so the per-cue means of (b) hide it.
 pub fn fig5(path: &Path, conditions: &[Condition], results: &[RunResult]) -> PlotResult {
-    let height = 320 * conditions.len() as u32;
-    let root = SVGBackend::new(path, (900, height)).into_drawing_area();
+    let controls: Vec<Condition> = conditions
+        .iter()
+        .copied()
+        .filter(|&c| c != Condition::Esn)
+        .collect();
+    let panel_count = conditions.len() + controls.len();
+    let root = SVGBackend::new(path, (900, 300 * panel_count as u32)).into_drawing_area();
     root.fill(&WHITE)?;
-    let panels = root.split_evenly((conditions.len(), 1));
+    let panels = root.split_evenly((panel_count, 1));
     let y_max = results
         .iter()
         .flat_map(|r| r.goals.iter().flat_map(|g| g.iter()))
@@ -38,75 +48,112 @@ pub fn fig5(path: &Path, conditions: &[Condition], results: &[RunResult]) -> Plo
         .max()
         .unwrap_or(1)
         .max(1);
-    for (i, (panel, &condition)) in panels.iter().zip(conditions).enumerate() {
-        let runs: Vec<&RunResult> = results
-            .iter()
-            .filter(|r| r.condition == condition)
-            .collect();
-        let bins = runs.iter().map(|r| r.goals.len()).min().unwrap_or(0);
-        let x_max = bins as f64 * BIN as f64;
-        let letter = (b'a' + i as u8) as char;
-        let mut chart = ChartBuilder::on(panel)
-            .caption(
-                format!(
-                    "({letter}) {} — goals per {BIN} decisions, mean ± std over {} runs",
-                    condition.name(),
-                    runs.len()
-                ),
-                ("sans-serif", 18),
-            )
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(48)
-            .build_cartesian_2d(0.0..x_max.max(1.0), 0.0..(y_max as f64 * 1.1))?;
-        chart
-            .configure_mesh()
-            .x_desc("decisions")
-            .y_desc("goals")
-            .x_label_formatter(&|x| format!("{}k", (x / 1000.0).round()))
-            .y_label_formatter(&|y| format!("{y:.0}"))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()?;
-        for (cue, side) in [(0usize, Side::Left), (1, Side::Right)] {
-            let colour = cue_colour(side);
-            let stats: Vec<(f64, f64, f64)> = (0..bins)
-                .map(|b| {
-                    let v: Vec<f64> = runs.iter().map(|r| f64::from(r.goals[b][cue])).collect();
-                    let (m, s) = mean_std(&v);
-                    ((b as f64 + 0.5) * BIN as f64, m, s)
-                })
-                .collect();
-            let band: Vec<(f64, f64)> = stats
-                .iter()
-                .map(|&(x, m, s)| (x, m + s))
-                .chain(stats.iter().rev().map(|&(x, m, s)| (x, (m - s).max(0.0))))
-                .collect();
-            chart.draw_series(std::iter::once(Polygon::new(
-                band,
-                colour.mix(0.18).filled(),
-            )))?;
-            let label = match side {
-                Side::Left => "left cue",
-                Side::Right => "right cue",
-            };
-            chart
-                .draw_series(LineSeries::new(
-                    stats.iter().map(|&(x, m, _)| (x, m)),
-                    colour.stroke_width(2),
-                ))?
-                .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
+    let by_cue = |cue: usize| move |r: &RunResult, b: usize| f64::from(r.goals[b][cue]);
+    let (left, right) = (by_cue(0), by_cue(1));
+    let preferred = |r: &RunResult, b: usize| f64::from(r.goals[b][preferred_cue(r)]);
+    let other = |r: &RunResult, b: usize| f64::from(r.goals[b][1 - preferred_cue(r)]);
+    let mut letters = (b'a'..).map(char::from);
+    for (panel, &condition) in panels.iter().zip(conditions) {
+        let title = format!(
+            "({}) {} — goals per {BIN} decisions by cue",
+            letters.next().unwrap_or('?'),
+            condition.name()
+        );
+        let series: [GoalSeries; 2] = [
+            ("left cue", LEFT_COLOUR, &left),
+            ("right cue", RIGHT_COLOUR, &right),
+        ];
+        goals_panel(panel, &title, condition, results, y_max, &series)?;
+    }
+    for (panel, &condition) in panels[conditions.len()..].iter().zip(&controls) {
+        let title = format!(
+            "({}) {} — by each run's preferred cue (most goals in its last 20k decisions)",
+            letters.next().unwrap_or('?'),
+            condition.name()
+        );
+        let series: [GoalSeries; 2] = [
+            ("preferred cue", RGBColor(200, 60, 30), &preferred),
+            ("other cue", RGBColor(120, 120, 120), &other),
+        ];
+        goals_panel(panel, &title, condition, results, y_max, &series)?;
     }
     root.present()?;
+    Ok(())
+}
+
+/// The cue (0 = left, 1 = right) with more goals at the end of the run.
+pub fn preferred_cue(r: &RunResult) -> usize {
+    let [left, right] = crate::output::final_goals(r);
+    usize::from(right > left)
+}
+
+fn goals_panel<DB: DrawingBackend>(
+    panel: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    condition: Condition,
+    results: &[RunResult],
+    y_max: u32,
+    series: &[GoalSeries],
+) -> Result<(), Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let runs: Vec<&RunResult> = results
+        .iter()
+        .filter(|r| r.condition == condition)
+        .collect();
+    let bins = runs.iter().map(|r| r.goals.len()).min().unwrap_or(0);
+    let x_max = bins as f64 * BIN as f64;
+    let mut chart = ChartBuilder::on(panel)
+        .caption(
+            format!("{title}, mean ± std over {} runs", runs.len()),
+            ("sans-serif", 16),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(0.0..x_max.max(1.0), 0.0..(f64::from(y_max) * 1.1))?;
+    chart
+        .configure_mesh()
+        .x_desc("decisions")
+        .y_desc("goals")
+        .x_label_formatter(&|x| format!("{}k", (x / 1000.0).round()))
+        .y_label_formatter(&|y| format!("{y:.0}"))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()?;
+    for &(label, colour, goals) in series {
+        let stats: Vec<(f64, f64, f64)> = (0..bins)
+            .map(|b| {
+                let v: Vec<f64> = runs.iter().map(|r| goals(r, b)).collect();
+                let (m, s) = mean_std(&v);
+                ((b as f64 + 0.5) * BIN as f64, m, s)
+            })
+            .collect();
+        let band: Vec<(f64, f64)> = stats
+            .iter()
+            .map(|&(x, m, s)| (x, m + s))
+            .chain(stats.iter().rev().map(|&(x, m, s)| (x, (m - s).max(0.0))))
+            .collect();
+        chart.draw_series(std::iter::once(Polygon::new(
+            band,
+            colour.mix(0.18).filled(),
+        )))?;
+        chart
+            .draw_series(LineSeries::new(
+                stats.iter().map(|&(x, m, _)| (x, m)),
+                colour.stroke_width(2),
+            ))?
+            .label(label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
     Ok(())
 }
 
