@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::Rng;
-use resq::{Environment, EpsilonSchedule, FittedQ, FittedQConfig, Status, Step};
+use resq::{Environment, EpsilonSchedule, FittedQ, FittedQConfig, Status, Step, WindowEviction};
 
 /// An environment that costs nothing: the paper's 9 observations, constant, never ending
 /// before 60 decisions. Isolates the agent's own cost per decision.
@@ -48,11 +48,12 @@ impl Environment for NullEnv {
     }
 }
 
-fn paper_agent(epsilon: f64, retrain_every: u64) -> (FittedQ, NullEnv) {
+fn paper_agent(epsilon: f64, retrain_every: u64, eviction: WindowEviction) -> (FittedQ, NullEnv) {
     let env = NullEnv { t: 0 };
     let config = FittedQConfig {
         epsilon: EpsilonSchedule::constant(epsilon).unwrap(),
         retrain_every,
+        eviction,
         ..FittedQConfig::paper()
     };
     (FittedQ::new(config, &env).unwrap(), env)
@@ -61,7 +62,7 @@ fn paper_agent(epsilon: f64, retrain_every: u64) -> (FittedQ, NullEnv) {
 fn decision(c: &mut Criterion) {
     let mut group = c.benchmark_group("decision");
     // A fitted readout so that greedy scoring is real work; no automatic refits after.
-    let (mut agent, mut env) = paper_agent(0.0, u64::MAX);
+    let (mut agent, mut env) = paper_agent(0.0, u64::MAX, WindowEviction::Batch);
     agent.run(&mut env, 3_000, &mut ()).unwrap();
     let _ = agent.refit(&mut ()).unwrap();
     group.bench_function("greedy_3_actions/n400", |b| {
@@ -79,22 +80,30 @@ fn decision(c: &mut Criterion) {
 fn refit(c: &mut Criterion) {
     let mut group = c.benchmark_group("refit");
     group.sample_size(20);
-    // Fill the paper's 50 000-decision window (ε = 0: every non-final decision a sample).
-    let (mut agent, mut env) = paper_agent(0.0, u64::MAX);
-    agent.run(&mut env, 51_500, &mut ()).unwrap();
-    let _ = agent.refit(&mut ()).unwrap();
-    group.bench_function("paper_window/add1500_remove1500_solve/n400", |b| {
-        b.iter_custom(|iters| {
-            let mut total = Duration::ZERO;
-            for _ in 0..iters {
-                agent.run(&mut env, 1_500, &mut ()).unwrap();
-                let started = Instant::now();
-                let _ = black_box(agent.refit(&mut ()).unwrap());
-                total += started.elapsed();
-            }
-            total
-        })
-    });
+    for (name, eviction) in [
+        ("batch", WindowEviction::Batch),
+        ("sample", WindowEviction::Sample),
+    ] {
+        // Fill the paper's 50 000-decision window (ε = 0: every decision a sample).
+        let (mut agent, mut env) = paper_agent(0.0, u64::MAX, eviction);
+        agent.run(&mut env, 51_500, &mut ()).unwrap();
+        let _ = agent.refit(&mut ()).unwrap();
+        group.bench_function(
+            format!("paper_window/add1500_remove1500_solve/{name}_eviction/n400"),
+            |b| {
+                b.iter_custom(|iters| {
+                    let mut total = Duration::ZERO;
+                    for _ in 0..iters {
+                        agent.run(&mut env, 1_500, &mut ()).unwrap();
+                        let started = Instant::now();
+                        let _ = black_box(agent.refit(&mut ()).unwrap());
+                        total += started.elapsed();
+                    }
+                    total
+                })
+            },
+        );
+    }
     group.finish();
 }
 

@@ -8,7 +8,7 @@ use std::ops::ControlFlow;
 use common::{CuedTMaze, FixedLength};
 use resq::{
     DecisionKind, DecisionReport, EpisodeReport, EpsilonSchedule, Error, FittedQ, FittedQConfig,
-    Observer, RefitReport, ReservoirConfig, StopReason,
+    Observer, RefitReport, ReservoirConfig, StopReason, WindowEviction,
 };
 
 fn small_config(inputs: usize) -> FittedQConfig {
@@ -201,6 +201,7 @@ fn samples_leave_the_window_at_the_right_decision() {
             epsilon: EpsilonSchedule::constant(0.0).unwrap(),
             retrain_every: 20,
             window,
+            eviction: WindowEviction::Sample,
             ..small_config(3)
         };
         let mut agent = FittedQ::new(config, &env).unwrap();
@@ -222,6 +223,7 @@ fn samples_leave_the_window_at_the_right_decision() {
         epsilon: EpsilonSchedule::constant(0.0).unwrap(),
         retrain_every: 20,
         window: 15,
+        eviction: WindowEviction::Sample,
         ..small_config(3)
     };
     let mut agent = FittedQ::new(config, &env).unwrap();
@@ -232,6 +234,38 @@ fn samples_leave_the_window_at_the_right_decision() {
     // At 40 the window starts at decision 25: the 15 fitted samples of decisions 5..20
     // and the 5 new ones of decisions 20..25 fall out.
     assert_eq!(rec.refits[1].removed, 20);
+}
+
+#[test]
+fn batch_eviction_drops_whole_refit_batches() {
+    // ε = 0, 5-decision episodes, refits every 20 decisions, window 30. Exact eviction
+    // keeps decisions ≥ now − 30; batch eviction drops a refit's batch once its oldest
+    // sample is older than that.
+    let samples_at_each_refit = |eviction| {
+        let mut env = FixedLength::new(5);
+        let config = FittedQConfig {
+            epsilon: EpsilonSchedule::constant(0.0).unwrap(),
+            retrain_every: 20,
+            window: 30,
+            eviction,
+            ..small_config(3)
+        };
+        let mut agent = FittedQ::new(config, &env).unwrap();
+        let mut rec = Recorder::default();
+        agent.run(&mut env, 80, &mut rec).unwrap();
+        rec.refits
+            .iter()
+            .map(|r| (r.samples, r.removed))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        samples_at_each_refit(WindowEviction::Sample),
+        vec![(20, 0), (30, 10), (30, 20), (30, 20)]
+    );
+    assert_eq!(
+        samples_at_each_refit(WindowEviction::Batch),
+        vec![(20, 0), (20, 20), (20, 20), (20, 20)]
+    );
 }
 
 #[test]

@@ -26,7 +26,7 @@ pub use observe::{
     DecisionKind, DecisionReport, EpisodeReport, EpsilonChange, Observer, RefitReport, RunSummary,
     StopReason, Timings,
 };
-pub use samples::{AbsorbingReward, RewardExtension, h_step_returns};
+pub use samples::{AbsorbingReward, RewardExtension, WindowEviction, h_step_returns};
 pub use schedule::EpsilonSchedule;
 
 use samples::{EpisodeBuffer, SampleWindow};
@@ -159,9 +159,10 @@ impl ActionEncoding {
 /// | `discount` | 1.0 | [0, 1] | γ of eq. (4) |
 /// | `retrain_every` | 1 500 | ≥ 1 | decisions between refits |
 /// | `window` | 50 000 | ≥ 1 | refits use the samples of the last `window` decisions |
+/// | `eviction` | [`WindowEviction::Batch`] | — | samples leave the window exactly on time, or in their refit batches (half the refit cost) |
 /// | `learn_from_exploration` | `false` | bool | whether exploratory decisions are samples too (paper: no) |
 /// | `absorbing` | [`AbsorbingReward::default`] | — | how rewards extend past an episode's end |
-/// | `rebuild_every` | 100 | ≥ 0 | refits between exact rebuilds of the accumulator from the window (0 = never) |
+/// | `rebuild_every` | 100 | ≥ 0 | with `Sample` eviction, refits between exact rebuilds of the accumulator from the window (0 = never) |
 /// | `seed` | 0 | any | seeds the reservoir, the exploration and the environment streams |
 ///
 /// The paper fits by plain least squares (λ = 0). Early refits have fewer samples than
@@ -193,6 +194,8 @@ pub struct FittedQConfig {
     pub retrain_every: u64,
     /// Window length in decisions.
     pub window: u64,
+    /// How samples leave the window.
+    pub eviction: WindowEviction,
     /// Whether exploratory decisions become samples.
     pub learn_from_exploration: bool,
     /// Reward extension past an episode's end.
@@ -229,6 +232,7 @@ impl FittedQConfig {
             discount: 1.0,
             retrain_every: 1_500,
             window: 50_000,
+            eviction: WindowEviction::Batch,
             learn_from_exploration: false,
             absorbing: AbsorbingReward::default(),
             rebuild_every: 100,
@@ -1054,8 +1058,12 @@ impl FittedQ {
         let added = self.window.pending();
         let new_sample_mse = self.previous_readout_mse();
         let before = self.window.len();
-        self.window
-            .sync(&mut self.accumulator, self.decisions, self.config.window)?;
+        self.window.sync(
+            &mut self.accumulator,
+            self.decisions,
+            self.config.window,
+            self.config.eviction,
+        )?;
         let removed = before - self.window.len();
         self.refits += 1;
         if self.config.rebuild_every > 0 && self.refits.is_multiple_of(self.config.rebuild_every) {

@@ -1,6 +1,9 @@
 //! Training samples: h-step return targets (paper eq. 4) and the sliding window of
 //! labelled samples the readout is refitted on.
 
+use std::collections::VecDeque;
+
+use crate::readout::BatchSums;
 use crate::{NormalEquations, Result, Status};
 
 /// How the rewards past an episode's end are extended when an h-step return reaches
@@ -197,6 +200,35 @@ impl EpisodeBuffer {
     }
 }
 
+/// How samples leave the sliding window of a [`FittedQ`](crate::FittedQ) agent.
+///
+/// ```
+/// assert_eq!(resq::WindowEviction::default(), resq::WindowEviction::Batch);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum WindowEviction {
+    /// Each sample leaves exactly `window` decisions after it was made: refits use the
+    /// samples of precisely the last `window` decisions. Removing them costs a rank-k
+    /// update per refit (k ≈ `retrain_every`).
+    Sample,
+    /// Samples leave in the batches they were added in (one batch per refit), once the
+    /// batch's oldest sample is more than `window` decisions old. Refits then use the
+    /// samples of the last `window − retrain_every − episode length` to `window`
+    /// decisions. Each batch's sums are kept (≈ 1.3 MB at n = 400) so removing it costs
+    /// O(n²) and cancels exactly: about half the cost of a refit with `Sample`.
+    #[default]
+    Batch,
+}
+
+/// A batch of samples folded into the accumulator by one refit.
+#[derive(Debug, Clone)]
+struct Batch {
+    rows: usize,
+    oldest_decision: u64,
+    sums: BatchSums,
+}
+
 /// Labelled samples of the last `window` decisions, in decision order, and the part of
 /// them already folded into a [`NormalEquations`] accumulator.
 ///
@@ -213,6 +245,8 @@ pub(crate) struct SampleWindow {
     head: usize,
     /// Rows `head..accumulated` are in the accumulator; the rest are pending.
     accumulated: usize,
+    /// With [`WindowEviction::Batch`]: the accumulated rows, batch by batch, oldest first.
+    batches: VecDeque<Batch>,
 }
 
 impl SampleWindow {
@@ -224,6 +258,7 @@ impl SampleWindow {
             decisions: Vec::new(),
             head: 0,
             accumulated: 0,
+            batches: VecDeque::new(),
         }
     }
 
@@ -248,11 +283,41 @@ impl SampleWindow {
         (&self.states[a * self.units..], &self.targets[a..])
     }
 
-    /// Brings `acc` up to date for a refit at decision `now`: samples of decisions older
-    /// than the window are removed (or just dropped if they were never added), pending ones
-    /// added.
-    pub(crate) fn sync(&mut self, acc: &mut NormalEquations, now: u64, window: u64) -> Result<()> {
+    /// Brings `acc` up to date for a refit at decision `now`: samples older than the
+    /// window are removed (or just dropped if they were never added), pending ones added.
+    pub(crate) fn sync(
+        &mut self,
+        acc: &mut NormalEquations,
+        now: u64,
+        window: u64,
+        eviction: WindowEviction,
+    ) -> Result<()> {
         let oldest_kept = now.saturating_sub(window);
+        match eviction {
+            WindowEviction::Sample => self.evict_samples(acc, oldest_kept)?,
+            WindowEviction::Batch => self.evict_batches(acc, oldest_kept)?,
+        }
+        if self.pending() > 0 {
+            let (states, targets) = self.pending_rows();
+            match eviction {
+                WindowEviction::Sample => acc.add_batch(states, targets)?,
+                WindowEviction::Batch => {
+                    let sums = acc.batch_sums(states, targets)?;
+                    acc.add_sums(&sums)?;
+                    self.batches.push_back(Batch {
+                        rows: sums.rows(),
+                        oldest_decision: self.decisions[self.accumulated],
+                        sums,
+                    });
+                }
+            }
+            self.accumulated = self.targets.len();
+        }
+        self.compact();
+        Ok(())
+    }
+
+    fn evict_samples(&mut self, acc: &mut NormalEquations, oldest_kept: u64) -> Result<()> {
         let live = &self.decisions[self.head..];
         let expired = live.partition_point(|&d| d < oldest_kept);
         let expired_added = expired.min(self.accumulated - self.head);
@@ -265,18 +330,37 @@ impl SampleWindow {
         }
         self.head += expired;
         self.accumulated = self.accumulated.max(self.head);
-        if self.pending() > 0 {
-            let (states, targets) = self.pending_rows();
-            acc.add_batch(states, targets)?;
-            self.accumulated = self.targets.len();
+        Ok(())
+    }
+
+    fn evict_batches(&mut self, acc: &mut NormalEquations, oldest_kept: u64) -> Result<()> {
+        while let Some(batch) = self.batches.front() {
+            if batch.oldest_decision >= oldest_kept {
+                break;
+            }
+            acc.remove_sums(&batch.sums)?;
+            self.head += batch.rows;
+            self.batches.pop_front();
         }
-        self.compact();
+        // Pending samples can only have expired when no batch is left (batches are
+        // older than pending samples): drop them unfitted.
+        let pending = &self.decisions[self.accumulated..];
+        let expired = pending.partition_point(|&d| d < oldest_kept);
+        if expired > 0 {
+            debug_assert!(self.batches.is_empty() && self.head == self.accumulated);
+            self.head += expired;
+            self.accumulated = self.head;
+        }
         Ok(())
     }
 
     /// Rebuilds `acc` from the live samples alone (bounds any rounding drift of the
-    /// add/remove stream).
+    /// add/remove stream of [`WindowEviction::Sample`]; batches cancel exactly and are
+    /// kept as they are).
     pub(crate) fn rebuild(&mut self, acc: &mut NormalEquations) -> Result<()> {
+        if !self.batches.is_empty() {
+            return Ok(());
+        }
         acc.clear();
         if self.len() > 0 {
             acc.add_batch(
@@ -365,6 +449,75 @@ mod tests {
             rule.for_status(Status::Truncated),
             RewardExtension::Constant(3.0)
         );
+    }
+
+    /// Feeds random labelled episodes through a window for many refits and checks the
+    /// accumulator against a fresh one built from the live samples only.
+    fn window_matches_a_fresh_accumulator(eviction: WindowEviction) {
+        use rand::RngExt;
+        let units = 6;
+        let mut rng = crate::seeded_rng(3);
+        let mut window = SampleWindow::new(units);
+        let mut acc = NormalEquations::new(units, 1).unwrap();
+        let mut episode = EpisodeBuffer::default();
+        let mut decision = 0u64;
+        for refit in 1..=300u64 {
+            while decision < refit * 40 {
+                for _ in 0..rng.random_range(1..9) {
+                    let state: Vec<f64> = (0..units)
+                        .map(|_| rng.random::<f64>() * 2.0 - 1.0)
+                        .collect();
+                    if rng.random_bool(0.7) {
+                        episode.push_sample(&state, decision);
+                    }
+                    episode.push_reward(-rng.random::<f64>());
+                    decision += 1;
+                }
+                episode.finish_into(&mut window, RewardExtension::RepeatLast, 5, 0.9);
+            }
+            window.sync(&mut acc, decision, 300, eviction).unwrap();
+            assert_eq!(window.pending(), 0);
+            let oldest = window.decisions[window.head];
+            assert!(
+                oldest + 300 >= decision,
+                "nothing older than the window is fitted"
+            );
+            if eviction == WindowEviction::Sample {
+                assert!(window.head == 0 || window.decisions[window.head - 1] + 300 < decision);
+            }
+        }
+        let mut fresh = NormalEquations::new(units, 1).unwrap();
+        fresh
+            .add_batch(
+                &window.states[window.head * units..],
+                &window.targets[window.head..],
+            )
+            .unwrap();
+        assert_eq!(acc.samples(), fresh.samples());
+        for i in 0..=units {
+            for j in 0..=i {
+                let (a, b) = (acc.gram(i, j), fresh.gram(i, j));
+                assert!(
+                    (a - b).abs() <= 1e-10 * b.abs().max(1.0),
+                    "gram({i},{j}) {a} vs {b}"
+                );
+            }
+            let (a, b) = (acc.cross(i, 0), fresh.cross(i, 0));
+            assert!(
+                (a - b).abs() <= 1e-10 * b.abs().max(1.0),
+                "cross({i}) {a} vs {b}"
+            );
+        }
+    }
+
+    #[test]
+    fn sample_eviction_keeps_the_accumulator_equal_to_the_window() {
+        window_matches_a_fresh_accumulator(WindowEviction::Sample);
+    }
+
+    #[test]
+    fn batch_eviction_keeps_the_accumulator_equal_to_the_window() {
+        window_matches_a_fresh_accumulator(WindowEviction::Batch);
     }
 
     #[test]
