@@ -39,6 +39,14 @@ fn accumulate(c: &mut Criterion) {
             eq
         })
     });
+    let id = format!("{WINDOW}x{N}/f64/2_threads");
+    group.bench_function(BenchmarkId::from_parameter(id), |b| {
+        b.iter(|| {
+            let mut eq = NormalEquations::new(N, 1).unwrap().with_threads(2).unwrap();
+            eq.add_batch(black_box(&xs), &ys).unwrap();
+            eq
+        })
+    });
     group.finish();
 }
 

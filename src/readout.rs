@@ -392,6 +392,8 @@ pub struct NormalEquations {
     /// Augmented `MᵀY`, `(n+1) × n_outputs` column-major.
     rhs: CompensatedSums,
     work: Workspace,
+    /// Threads of each batch product (1 = sequential, the default).
+    threads: usize,
 }
 
 /// Which rows a batch update takes, validated.
@@ -424,7 +426,44 @@ impl NormalEquations {
             gram: CompensatedSums::zeros(m * m),
             rhs: CompensatedSums::zeros(m * n_outputs),
             work: Workspace::default(),
+            threads: 1,
         })
+    }
+
+    /// Sets how many threads each batch product may use (default 1). More threads only
+    /// pay off for large batches on otherwise idle cores: on 2 shared cores, multithreaded
+    /// linear algebra was measured several times slower (DESIGN.md §5), and runs of an
+    /// experiment are better parallelized across each other. Results are identical for
+    /// any thread count only up to rounding (the product's summation order changes).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] if `threads` is 0.
+    ///
+    /// ```
+    /// let eq = resq::NormalEquations::new(4, 1)?.with_threads(2)?;
+    /// assert_eq!(eq.threads(), 2);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn with_threads(mut self, threads: usize) -> Result<Self> {
+        if threads == 0 {
+            return Err(Error::InvalidParameter {
+                name: "threads",
+                value: "0".into(),
+                expected: "at least 1",
+            });
+        }
+        self.threads = threads;
+        Ok(self)
+    }
+
+    /// Threads each batch product may use.
+    ///
+    /// ```
+    /// assert_eq!(resq::NormalEquations::new(4, 1)?.threads(), 1);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn threads(&self) -> usize {
+        self.threads
     }
 
     /// Number of features (inputs) n.
@@ -802,9 +841,12 @@ impl NormalEquations {
     fn compute_batch<T: Element>(&mut self, batch: &Batch<'_, T>) {
         let m = self.n_features + 1;
         let n_o = self.n_outputs;
-        // Sequential on purpose: multithreaded faer was measured 2–5× slower on the
+        // Sequential by default: multithreaded faer was measured 2–5× slower on the
         // small shared machines this runs on (DESIGN.md §5).
-        let par = Par::Seq;
+        let par = match std::num::NonZeroUsize::new(self.threads) {
+            Some(n) if n.get() > 1 => Par::Rayon(n),
+            _ => Par::Seq,
+        };
         let work = &mut self.work;
         work.gram.resize(m * m, 0.0);
         work.rhs.resize(m * n_o, 0.0);

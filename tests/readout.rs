@@ -653,3 +653,33 @@ fn cached_batch_sums_slide_a_window_exactly() {
     ));
     assert_eq!(snapshot(&eq), before);
 }
+
+#[test]
+fn threaded_batches_agree_with_sequential_ones() {
+    let mut rng = resq::seeded_rng(77);
+    let (n, rows) = (30, 5_000);
+    let xs: Vec<f64> = (0..rows * n)
+        .map(|_| rand::RngExt::random_range(&mut rng, -1.0..1.0))
+        .collect();
+    let ys: Vec<f64> = (0..rows).map(|i| (i % 7) as f64).collect();
+    let mut seq = NormalEquations::new(n, 1).unwrap();
+    let mut par = NormalEquations::new(n, 1).unwrap().with_threads(2).unwrap();
+    seq.add_batch(&xs, &ys).unwrap();
+    par.add_batch(&xs, &ys).unwrap();
+    for i in 0..=n {
+        for j in 0..=i {
+            let (a, b) = (seq.gram(i, j), par.gram(i, j));
+            assert!(
+                (a - b).abs() <= 1e-12 * a.abs().max(1.0),
+                "gram({i},{j}): {a} vs {b}"
+            );
+        }
+    }
+    assert!(matches!(
+        NormalEquations::new(n, 1).unwrap().with_threads(0),
+        Err(resq::Error::InvalidParameter {
+            name: "threads",
+            ..
+        })
+    ));
+}
