@@ -43,7 +43,7 @@ use task::TaskConfig;
 /// with reinforcement learning and reservoir computing": the cued e-puck T-maze, ESN vs
 /// memoryless critic. Defaults are the paper's settings.
 #[derive(Debug, Clone, Parser)]
-#[command(version, about, long_about = None)]
+#[command(version)]
 struct Cli {
     /// Independent runs per condition (seeds --seed, --seed + 1, …) [default: 10, --quick: 2]
     #[arg(long)]
@@ -95,6 +95,10 @@ struct Cli {
     /// Sliding window of decisions whose samples each refit uses
     #[arg(long, default_value_t = 50_000)]
     window: u64,
+    /// Evict every sample exactly `window` decisions after it was made, instead of whole
+    /// refit batches (exact window, about twice the refit cost)
+    #[arg(long)]
+    exact_window: bool,
     /// Also write every trained agent as JSON (agents/CONDITION_RUN.json)
     #[arg(long)]
     save_agents: bool,
@@ -187,6 +191,9 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
             agent.horizon = cli.horizon;
             agent.retrain_every = cli.retrain_every;
             agent.window = cli.window;
+            if cli.exact_window {
+                agent.eviction = resq::WindowEviction::Sample;
+            }
             if let Some(lambda) = cli.ridge {
                 agent.ridge.lambda = lambda;
             }
@@ -276,6 +283,7 @@ fn write_outputs(
         "horizon": cli.horizon,
         "retrain_every": cli.retrain_every,
         "window": cli.window,
+        "window_eviction": format!("{:?}", plan.specs[0].agent.eviction).to_lowercase(),
         "ridge_lambda": plan.specs[0].agent.ridge.lambda,
         "epsilon_switches": plan.specs[0].agent.epsilon.switches(),
         "threads": cli.threads,
