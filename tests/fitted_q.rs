@@ -144,6 +144,50 @@ fn environment_errors_propagate_and_abandon_only_the_episode() {
 }
 
 #[test]
+fn a_failed_refit_keeps_the_decision_and_the_episode() {
+    // Plain least squares with Cholesky only: 10 samples for 41 unknowns is singular.
+    let mut env = FixedLength::new(1_000);
+    let config = FittedQConfig {
+        ridge: resq::Ridge {
+            lambda: 0.0,
+            fit_intercept: true,
+            solver: resq::Solver::Cholesky,
+        },
+        epsilon: EpsilonSchedule::constant(0.0).unwrap(),
+        retrain_every: 10,
+        ..small_config(3)
+    };
+    let mut agent = FittedQ::new(config, &env).unwrap();
+    agent.run(&mut env, 9, &mut ()).unwrap();
+    // No episode has ended, so the window is empty and the refit at 10 is skipped.
+    let (report, _) = agent.step(&mut env, &mut ()).unwrap();
+    assert_eq!(report.decision, 9);
+    let mut env = FixedLength::new(5);
+    let config = FittedQConfig {
+        ridge: resq::Ridge {
+            lambda: 0.0,
+            fit_intercept: true,
+            solver: resq::Solver::Cholesky,
+        },
+        epsilon: EpsilonSchedule::constant(0.0).unwrap(),
+        retrain_every: 10,
+        ..small_config(3)
+    };
+    let mut agent = FittedQ::new(config, &env).unwrap();
+    agent.run(&mut env, 9, &mut ()).unwrap();
+    let err = agent.step(&mut env, &mut ()).unwrap_err();
+    assert!(matches!(err, Error::Singular { size: 41, .. }), "{err:?}");
+    assert_eq!(agent.decisions(), 10, "the decision happened");
+    assert_eq!(agent.window_samples(), 10);
+    assert!(
+        agent.readout().weights().iter().all(|&w| w == 0.0),
+        "previous readout kept"
+    );
+    let (report, _) = agent.step(&mut env, &mut ()).unwrap();
+    assert_eq!(report.decision, 10);
+}
+
+#[test]
 fn forced_steps_never_become_samples() {
     let mut env = FixedLength::new(5);
     env.forced = true;
@@ -167,7 +211,7 @@ fn exploratory_decisions_are_samples_only_when_configured() {
     let mut env = FixedLength::new(5);
     let config = FittedQConfig {
         epsilon: always_explore.clone(),
-        window: 100_000,
+        window: 20_000,
         ..small_config(3)
     };
     let mut agent = FittedQ::new(config.clone(), &env).unwrap();

@@ -147,6 +147,9 @@ struct Plan {
     task: TaskConfig,
 }
 
+/// Longest run the command line accepts (memory for the episode log grows with it).
+const MAX_DECISIONS: u64 = 100_000_000;
+
 fn plan(cli: &Cli) -> Result<Plan, String> {
     let runs = cli.runs.unwrap_or(if cli.quick { 2 } else { 10 });
     let decisions = cli
@@ -158,11 +161,18 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
     if runs == 0 {
         return Err("--runs must be at least 1".into());
     }
-    if decisions < 2 * experiment::BIN {
+    if decisions < 2 * experiment::BIN
+        || !decisions.is_multiple_of(experiment::BIN)
+        || decisions > MAX_DECISIONS
+    {
         return Err(format!(
-            "--decisions must be at least {}",
+            "--decisions must be a multiple of {} between {} and {MAX_DECISIONS} (goals are counted per {0}-decision bin)",
+            experiment::BIN,
             2 * experiment::BIN
         ));
+    }
+    if cli.seed.checked_add(runs as u64).is_none() {
+        return Err("--seed + --runs overflows 64 bits".into());
     }
     if eval_episodes < 2 {
         return Err("--eval-episodes must be at least 2 (one per cue)".into());
@@ -181,8 +191,12 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
         task.robot.slip = 0.0;
     }
     task.validate().map_err(|e| e.to_string())?;
-    let mut conditions = cli.conditions.clone();
-    conditions.dedup();
+    let mut conditions: Vec<Condition> = Vec::new();
+    for &c in &cli.conditions {
+        if !conditions.contains(&c) {
+            conditions.push(c);
+        }
+    }
     let mut specs = Vec::new();
     for &condition in &conditions {
         for run in 0..runs {
@@ -338,7 +352,7 @@ fn execute(cli: &Cli) -> Result<String, String> {
         return Err("--threads must be at least 1".into());
     }
     let total: u64 = plan.specs.iter().map(|s| s.decisions).sum();
-    let bar = progress_bar(total, !cli.quiet && std::io::stderr().is_terminal());
+    let bar = progress_bar(total, !cli.quiet && std::io::stdout().is_terminal());
     let started = Instant::now();
     let results = run_all(&plan.specs, threads, &bar)?;
     bar.finish_and_clear();
@@ -471,6 +485,9 @@ mod tests {
             vec!["--decisions", "10"],
             vec!["--eval-episodes", "1"],
             vec!["--ridge=-1"],
+            vec!["--decisions", "5001"],
+            vec!["--seed", "18446744073709551615"],
+            vec!["--retrain-every", "10"],
             vec!["--threads", "0"],
         ] {
             let mut full = vec!["tmaze_epuck", "--quiet"];

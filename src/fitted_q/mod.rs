@@ -125,6 +125,9 @@ impl ActionEncoding {
     pub fn validate(&self) -> Result<()> {
         let bad = match self {
             ActionEncoding::Scalar(values) if values.is_empty() => Some("[]".to_string()),
+            ActionEncoding::Scalar(values) if values.len() > ActionMask::MAX_ACTIONS => {
+                Some(format!("{} values", values.len()))
+            }
             ActionEncoding::Scalar(values) => values
                 .iter()
                 .find(|v| !v.is_finite())
@@ -273,6 +276,14 @@ impl FittedQConfig {
                 name: "window",
                 value: "0".into(),
                 expected: "at least 1 decision",
+            });
+        }
+        let batches = self.window.div_ceil(self.retrain_every) + 1;
+        if self.eviction == WindowEviction::Batch && batches > MAX_WINDOW_BATCHES {
+            return Err(Error::InvalidParameter {
+                name: "eviction",
+                value: format!("Batch with {batches} batches (window / retrain_every)"),
+                expected: "at most 256 batches (each keeps 8(n+1)² bytes): use WindowEviction::Sample",
             });
         }
         for (name, ext) in [
@@ -736,6 +747,19 @@ pub struct FittedQ {
     refits: u64,
 }
 
+/// The most refit batches [`WindowEviction::Batch`] may keep (memory 8(n+1)² bytes each):
+/// `window / retrain_every + 1` must not exceed it.
+///
+/// ```
+/// use resq::{FittedQConfig, WindowEviction};
+/// let too_many = FittedQConfig { retrain_every: 10, ..FittedQConfig::paper() }; // 5 001 batches
+/// assert!(too_many.validate().is_err());
+/// let exact = FittedQConfig { eviction: WindowEviction::Sample, ..too_many };
+/// assert!(exact.validate().is_ok());
+/// assert_eq!(resq::fitted_q::MAX_WINDOW_BATCHES, 256);
+/// ```
+pub const MAX_WINDOW_BATCHES: u64 = 256;
+
 /// The RNG streams derived from the master seed (ChaCha8 streams of one key).
 const RESERVOIR_STREAM: u64 = 0;
 const AGENT_STREAM: u64 = 1;
@@ -905,9 +929,11 @@ impl FittedQ {
     ///
     /// # Errors
     ///
-    /// Environment errors (the episode in progress is then abandoned and its samples
-    /// dropped; the next call starts a new one), non-finite observations or rewards, and
-    /// solver errors of a refit (the previous readout stays).
+    /// Environment errors and non-finite observations or rewards: the decision did not
+    /// happen, the episode in progress is abandoned and its samples dropped; the next call
+    /// starts a new one. Solver errors of a refit due after this decision: the decision
+    /// did happen (it is counted and the episode goes on), the window was updated, and the
+    /// previous readout stays in force.
     ///
     /// ```
     /// # let (mut agent, mut env) = resq::fitted_q::doc_agent();
@@ -921,11 +947,17 @@ impl FittedQ {
         env: &mut E,
         observer: &mut O,
     ) -> Result<(DecisionReport, ControlFlow<()>)> {
-        let result = self.step_inner(env, observer);
-        if result.is_err() {
-            self.abandon_episode();
+        let (report, mut flow) = match self.act(env, observer) {
+            Ok(done) => done,
+            Err(e) => {
+                self.abandon_episode();
+                return Err(e);
+            }
+        };
+        if self.decisions.is_multiple_of(self.config.retrain_every) {
+            flow = merge(flow, self.refit(observer)?);
         }
-        result
+        Ok((report, flow))
     }
 
     fn abandon_episode(&mut self) {
@@ -945,7 +977,8 @@ impl FittedQ {
         Ok(())
     }
 
-    fn step_inner<E: Environment + ?Sized, O: Observer + ?Sized>(
+    /// One decision and its environment step, up to (not including) a due refit.
+    fn act<E: Environment + ?Sized, O: Observer + ?Sized>(
         &mut self,
         env: &mut E,
         observer: &mut O,
@@ -1009,9 +1042,6 @@ impl FittedQ {
                     to: next_epsilon,
                 }),
             );
-        }
-        if self.decisions.is_multiple_of(self.config.retrain_every) {
-            flow = merge(flow, self.refit(observer)?);
         }
         Ok((report, flow))
     }

@@ -97,7 +97,7 @@ impl AbsorbingReward {
 /// `out[k] = Σ_{j=0..=h} γ^j r_{k+j}` (paper eq. 4), where rewards at and past the end are
 /// `extension.value(last reward)`.
 ///
-/// Cost O(len · h) — episodes are short; the loop is simple on purpose.
+/// Cost O(len · min(h, len)): the rewards past the end are summed in closed form.
 ///
 /// # Panics
 ///
@@ -123,12 +123,26 @@ pub fn h_step_returns(
     assert_eq!(rewards.len(), out.len(), "one return per reward");
     let Some(&last) = rewards.last() else { return };
     let beyond = extension.value(last);
+    let len = rewards.len();
     for (k, target) in out.iter_mut().enumerate() {
+        // Terms j = 0..=h: rewards inside the episode, then `beyond` for the rest, summed
+        // in closed form so that a long horizon costs nothing extra.
+        let inside = (len - k).min(horizon.saturating_add(1));
         let mut sum = 0.0;
         let mut weight = 1.0;
-        for j in 0..=horizon {
-            sum += weight * rewards.get(k + j).copied().unwrap_or(beyond);
+        for &r in &rewards[k..k + inside] {
+            sum += weight * r;
             weight *= discount;
+        }
+        let outside = (horizon - (inside - 1)) as f64; // terms j = inside..=h
+        if outside > 0.0 && beyond != 0.0 {
+            // Σ_{i=0}^{outside-1} γ^i, times γ^inside (= weight).
+            let geometric = if discount == 1.0 {
+                outside
+            } else {
+                (1.0 - discount.powf(outside)) / (1.0 - discount)
+            };
+            sum += beyond * weight * geometric;
         }
         *target = sum;
     }
@@ -422,6 +436,43 @@ mod tests {
         // y2 = 2 + 1 + 0.5 + 0.25 = 3.75
         let y = returns(&[1.0, 0.0, 2.0], RewardExtension::RepeatLast, 3, 0.5);
         assert_eq!(y, vec![1.75, 1.75, 3.75]);
+    }
+
+    #[test]
+    fn huge_horizon_is_a_geometric_series() {
+        // γ = 0.5, two rewards of −1 then −1 for ever: y0 = −Σ 0.5^j = −2 (to rounding).
+        let y = returns(&[-1.0, -1.0], RewardExtension::RepeatLast, usize::MAX, 0.5);
+        assert!(
+            (y[0] + 2.0).abs() < 1e-12 && (y[1] + 2.0).abs() < 1e-12,
+            "{y:?}"
+        );
+        // γ = 1 and h = 10⁹: the count of extended terms, exactly.
+        let y = returns(
+            &[0.0, -1.0],
+            RewardExtension::RepeatLast,
+            1_000_000_000,
+            1.0,
+        );
+        assert_eq!(y, vec![-1_000_000_000.0, -1_000_000_001.0]);
+    }
+
+    #[test]
+    fn closed_form_tail_matches_the_term_by_term_sum() {
+        let rewards = [-1.0, 0.5, -0.25, 2.0, -1.0];
+        for gamma in [0.0, 0.3, 0.9, 1.0] {
+            for h in 0..12 {
+                let got = returns(&rewards, RewardExtension::Constant(-0.7), h, gamma);
+                for (k, &y) in got.iter().enumerate() {
+                    let want: f64 = (0..=h)
+                        .map(|j| gamma.powi(j as i32) * rewards.get(k + j).copied().unwrap_or(-0.7))
+                        .sum();
+                    assert!(
+                        (y - want).abs() < 1e-12,
+                        "γ {gamma} h {h} k {k}: {y} vs {want}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
