@@ -908,7 +908,8 @@ impl NormalEquations {
     /// Computes the sums of a batch once (validated, O(k·(n+1)²/2)) without adding
     /// them, so a sliding window can keep them and later add or remove the batch in
     /// O((n+1)²) with [`add_sums`](Self::add_sums) / [`remove_sums`](Self::remove_sums).
-    /// Removing the kept sums cancels the batch bit for bit. Memory per batch:
+    /// Removing the kept sums cancels the batch up to the double-double rounding of the
+    /// running sums (≈ ε² relative), with no matmul error left over. Memory per batch:
     /// (n+1)² + (n+1)·n_o f64 (≈ 1.3 MB at n = 400).
     ///
     /// # Errors

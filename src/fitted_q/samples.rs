@@ -230,7 +230,7 @@ pub enum WindowEviction {
     /// batch's oldest sample is more than `window` decisions old. Refits then use the
     /// samples of the last `window − retrain_every − episode length` to `window`
     /// decisions. Each batch's sums are kept (≈ 1.3 MB at n = 400) so removing it costs
-    /// O(n²) and cancels exactly: about half the cost of a refit with `Sample`.
+    /// O(n²) and leaves no rounding residue beyond ε²: about half the cost of a refit with `Sample`.
     #[default]
     Batch,
 }
@@ -369,8 +369,8 @@ impl SampleWindow {
     }
 
     /// Rebuilds `acc` from the live samples alone (bounds any rounding drift of the
-    /// add/remove stream of [`WindowEviction::Sample`]; batches cancel exactly and are
-    /// kept as they are).
+    /// add/remove stream of [`WindowEviction::Sample`]; batches leave no residue beyond ε²
+    /// and are kept as they are).
     pub(crate) fn rebuild(&mut self, acc: &mut NormalEquations) -> Result<()> {
         if !self.batches.is_empty() {
             return Ok(());
