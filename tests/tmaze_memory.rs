@@ -13,7 +13,7 @@ const LENGTH: usize = 6;
 fn config(spectral_radius: f64, seed: u64) -> FittedQConfig {
     FittedQConfig {
         reservoir: ReservoirConfig {
-            units: 100,
+            units: 200,
             inputs: 4,
             spectral_radius,
             input_weights: resq::WeightDistribution::Discrete {
@@ -34,7 +34,8 @@ fn config(spectral_radius: f64, seed: u64) -> FittedQConfig {
         // The junction is a single binary choice: with greedy-only samples (the paper's
         // rule) a turn the greedy policy never takes is never sampled, and about one seed
         // in five locks into the same turn for both cues. Learning from exploratory
-        // decisions too gives every (cue, turn) pair samples.
+        // decisions too gives every (cue, turn) pair samples. 200 units: with 100, one seed
+        // in eight still failed one cue (12 of 12 seeds pass at 200).
         learn_from_exploration: true,
         ..FittedQConfig::paper()
     }

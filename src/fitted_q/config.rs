@@ -1,0 +1,286 @@
+//! The agent's configuration: [`FittedQConfig`] and [`ActionEncoding`].
+
+use super::{AbsorbingReward, EpsilonSchedule, RewardExtension, WindowEviction};
+use crate::{ActionMask, Error, ReservoirConfig, Result, Ridge, Solver};
+
+/// How discrete actions enter the reservoir as inputs.
+///
+/// ```
+/// use resq::ActionEncoding;
+/// let paper = ActionEncoding::paper();
+/// assert_eq!((paper.num_actions(), paper.width()), (3, 1));
+/// let mut row = [0.0; 3];
+/// ActionEncoding::OneHot(3).write(2, &mut row);
+/// assert_eq!(row, [0.0, 0.0, 1.0]);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum ActionEncoding {
+    /// One input; action `a` sets it to `values[a]` (the paper: −1, 0, +1 for left,
+    /// forward, right).
+    Scalar(Vec<f64>),
+    /// One input per action, 1 for the chosen one and 0 for the others.
+    OneHot(usize),
+}
+
+impl ActionEncoding {
+    /// The paper's encoding: three actions as the scalar values −1, 0, +1.
+    ///
+    /// ```
+    /// assert_eq!(resq::ActionEncoding::paper(), resq::ActionEncoding::Scalar(vec![-1.0, 0.0, 1.0]));
+    /// ```
+    pub fn paper() -> Self {
+        ActionEncoding::Scalar(vec![-1.0, 0.0, 1.0])
+    }
+
+    /// Number of actions it encodes.
+    ///
+    /// ```
+    /// assert_eq!(resq::ActionEncoding::OneHot(4).num_actions(), 4);
+    /// ```
+    pub fn num_actions(&self) -> usize {
+        match self {
+            ActionEncoding::Scalar(values) => values.len(),
+            ActionEncoding::OneHot(n) => *n,
+        }
+    }
+
+    /// Number of reservoir inputs it occupies.
+    ///
+    /// ```
+    /// assert_eq!(resq::ActionEncoding::OneHot(4).width(), 4);
+    /// ```
+    pub fn width(&self) -> usize {
+        match self {
+            ActionEncoding::Scalar(_) => 1,
+            ActionEncoding::OneHot(n) => *n,
+        }
+    }
+
+    /// Writes the encoding of `action` into `out` (length [`width`](Self::width)).
+    ///
+    /// # Panics
+    ///
+    /// If `action` is out of range or `out` has the wrong length.
+    ///
+    /// ```
+    /// let mut out = [0.0];
+    /// resq::ActionEncoding::paper().write(0, &mut out);
+    /// assert_eq!(out, [-1.0]);
+    /// ```
+    pub fn write(&self, action: usize, out: &mut [f64]) {
+        assert_eq!(out.len(), self.width(), "encoding width");
+        match self {
+            ActionEncoding::Scalar(values) => out[0] = values[action],
+            ActionEncoding::OneHot(n) => {
+                assert!(action < *n, "action {action} out of {n}");
+                out.fill(0.0);
+                out[action] = 1.0;
+            }
+        }
+    }
+
+    /// Checks that there is at least one action and every value is finite.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::InvalidParameter`] naming `actions`.
+    ///
+    /// ```
+    /// assert!(resq::ActionEncoding::Scalar(vec![f64::NAN]).validate().is_err());
+    /// ```
+    pub fn validate(&self) -> Result<()> {
+        let bad = match self {
+            ActionEncoding::Scalar(values) if values.is_empty() => Some("[]".to_string()),
+            ActionEncoding::Scalar(values) if values.len() > ActionMask::MAX_ACTIONS => {
+                Some(format!("{} values", values.len()))
+            }
+            ActionEncoding::Scalar(values) => values
+                .iter()
+                .find(|v| !v.is_finite())
+                .map(|v| v.to_string()),
+            ActionEncoding::OneHot(0) => Some("OneHot(0)".into()),
+            ActionEncoding::OneHot(n) if *n > ActionMask::MAX_ACTIONS => {
+                Some(format!("OneHot({n})"))
+            }
+            ActionEncoding::OneHot(_) => None,
+        };
+        match bad {
+            Some(value) => Err(Error::InvalidParameter {
+                name: "actions",
+                value,
+                expected: "1 to 64 actions with finite values",
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Configuration of a [`FittedQ`](crate::FittedQ) agent. Public fields, [`Default`] = the paper (§3.2),
+/// checked by [`validate`](Self::validate) (and by [`FittedQ::new`](crate::FittedQ::new)).
+///
+/// | field | default (paper) | range | meaning |
+/// |---|---|---|---|
+/// | `reservoir` | [`ReservoirConfig::paper`] (n = 400, 10 inputs) | valid config | the critic's reservoir; `inputs` must be observation dim + action width |
+/// | `ridge` | λ = 1e-4, intercept, Cholesky with pseudo-inverse fallback | valid [`Ridge`] | how the readout is fitted (see below) |
+/// | `actions` | [`ActionEncoding::paper`] (−1, 0, +1) | ≥ 1 action | how actions enter the reservoir |
+/// | `epsilon` | [`EpsilonSchedule::paper`] | values in [0, 1] | exploration probability per decision |
+/// | `horizon` | 40 | ≥ 0 | h of the h-step return, eq. (4) (h + 1 rewards) |
+/// | `discount` | 1.0 | [0, 1] | γ of eq. (4) |
+/// | `retrain_every` | 1 500 | ≥ 1 | decisions between refits |
+/// | `window` | 50 000 | ≥ 1 | refits use the samples of the last `window` decisions |
+/// | `eviction` | [`WindowEviction::Batch`] | — | samples leave the window exactly on time, or in their refit batches (half the refit cost) |
+/// | `learn_from_exploration` | `false` | bool | whether exploratory decisions are samples too (paper: no) |
+/// | `absorbing` | [`AbsorbingReward::default`] | — | how rewards extend past an episode's end |
+/// | `rebuild_every` | 100 | ≥ 0 | with `Sample` eviction, refits between exact rebuilds of the accumulator from the window (0 = never) |
+/// | `seed` | 0 | any | seeds the reservoir, the exploration and the environment streams |
+///
+/// The paper fits by plain least squares (λ = 0). Early refits have fewer samples than
+/// the 401 unknowns, so the default adds a negligible ridge (1e-4 against Gram diagonals
+/// of order 10³) and falls back to the pseudo-inverse if the system is still not
+/// positive definite.
+///
+/// ```
+/// let config = resq::FittedQConfig::default();
+/// assert_eq!(config.horizon, 40);
+/// assert!(config.validate().is_ok());
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct FittedQConfig {
+    /// The critic's reservoir.
+    pub reservoir: ReservoirConfig,
+    /// The readout's regression.
+    pub ridge: Ridge,
+    /// The action encoding.
+    pub actions: ActionEncoding,
+    /// The ε schedule.
+    pub epsilon: EpsilonSchedule,
+    /// Horizon h of the h-step return.
+    pub horizon: usize,
+    /// Discount γ.
+    pub discount: f64,
+    /// Decisions between refits.
+    pub retrain_every: u64,
+    /// Window length in decisions.
+    pub window: u64,
+    /// How samples leave the window.
+    pub eviction: WindowEviction,
+    /// Whether exploratory decisions become samples.
+    pub learn_from_exploration: bool,
+    /// Reward extension past an episode's end.
+    pub absorbing: AbsorbingReward,
+    /// Refits between exact rebuilds of the accumulator (0 = never).
+    pub rebuild_every: u64,
+    /// Master seed.
+    pub seed: u64,
+}
+
+impl Default for FittedQConfig {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+impl FittedQConfig {
+    /// The paper's settings (§3.2); see the table on [`FittedQConfig`].
+    ///
+    /// ```
+    /// assert_eq!(resq::FittedQConfig::paper().window, 50_000);
+    /// ```
+    pub fn paper() -> Self {
+        FittedQConfig {
+            reservoir: ReservoirConfig::paper(),
+            ridge: Ridge {
+                lambda: 1e-4,
+                fit_intercept: true,
+                solver: Solver::CholeskyOrPseudoInverse { rcond: 1e-12 },
+            },
+            actions: ActionEncoding::paper(),
+            epsilon: EpsilonSchedule::paper(),
+            horizon: 40,
+            discount: 1.0,
+            retrain_every: 1_500,
+            window: 50_000,
+            eviction: WindowEviction::Batch,
+            learn_from_exploration: false,
+            absorbing: AbsorbingReward::default(),
+            rebuild_every: 100,
+            seed: 0,
+        }
+    }
+
+    /// Checks every field (the reservoir and ridge configs included).
+    ///
+    /// # Errors
+    ///
+    /// [`Error::InvalidParameter`] naming the first bad field.
+    ///
+    /// ```
+    /// let bad = resq::FittedQConfig { discount: 1.5, ..Default::default() };
+    /// assert!(matches!(bad.validate(), Err(resq::Error::InvalidParameter { name: "discount", .. })));
+    /// ```
+    pub fn validate(&self) -> Result<()> {
+        self.reservoir.validate()?;
+        self.ridge.validate()?;
+        self.actions.validate()?;
+        if !(0.0..=1.0).contains(&self.discount) {
+            return Err(Error::InvalidParameter {
+                name: "discount",
+                value: self.discount.to_string(),
+                expected: "in [0, 1]",
+            });
+        }
+        if self.retrain_every == 0 {
+            return Err(Error::InvalidParameter {
+                name: "retrain_every",
+                value: "0".into(),
+                expected: "at least 1 decision",
+            });
+        }
+        if self.window == 0 {
+            return Err(Error::InvalidParameter {
+                name: "window",
+                value: "0".into(),
+                expected: "at least 1 decision",
+            });
+        }
+        let batches = self.window.div_ceil(self.retrain_every) + 1;
+        if self.eviction == WindowEviction::Batch && batches > MAX_WINDOW_BATCHES {
+            return Err(Error::InvalidParameter {
+                name: "eviction",
+                value: format!("Batch with {batches} batches (window / retrain_every)"),
+                expected: "at most 256 batches (each keeps 8(n+1)² bytes): use WindowEviction::Sample",
+            });
+        }
+        for (name, ext) in [
+            ("absorbing.success", self.absorbing.success),
+            ("absorbing.failure", self.absorbing.failure),
+            ("absorbing.truncation", self.absorbing.truncation),
+        ] {
+            if let RewardExtension::Constant(r) = ext
+                && !r.is_finite()
+            {
+                return Err(Error::InvalidParameter {
+                    name,
+                    value: r.to_string(),
+                    expected: "a finite reward",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The most refit batches [`WindowEviction::Batch`] may keep (memory 8(n+1)² bytes each):
+/// `window / retrain_every + 1` must not exceed it.
+///
+/// ```
+/// use resq::{FittedQConfig, WindowEviction};
+/// let too_many = FittedQConfig { retrain_every: 10, ..FittedQConfig::paper() }; // 5 001 batches
+/// assert!(too_many.validate().is_err());
+/// let exact = FittedQConfig { eviction: WindowEviction::Sample, ..too_many };
+/// assert!(exact.validate().is_ok());
+/// assert_eq!(resq::fitted_q::MAX_WINDOW_BATCHES, 256);
+/// ```
+pub const MAX_WINDOW_BATCHES: u64 = 256;
