@@ -359,11 +359,7 @@ impl Csr {
         assert_eq!(y.len(), self.rows, "y length");
         for (r, out) in y.iter_mut().enumerate() {
             let range = self.row_ptr[r]..self.row_ptr[r + 1];
-            *out = self.col_idx[range.clone()]
-                .iter()
-                .zip(&self.values[range])
-                .map(|(&c, v)| v * x[c as usize])
-                .sum();
+            *out = sparse_dot(&self.col_idx[range.clone()], &self.values[range], x);
         }
     }
 
@@ -486,6 +482,25 @@ pub fn random_sparse<R1: Rng + ?Sized, R2: Rng + ?Sized>(
         col_idx,
         values,
     }
+}
+
+/// `Σ values[k] · x[cols[k]]` with four independent accumulators (a fixed order, so the
+/// result is deterministic; the sum is not latency-bound on one chain).
+#[inline]
+fn sparse_dot(cols: &[u32], values: &[f64], x: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (cc, vc) = (cols.chunks_exact(4), values.chunks_exact(4));
+    let (cr, vr) = (cc.remainder(), vc.remainder());
+    for (c, v) in cc.zip(vc) {
+        for l in 0..4 {
+            acc[l] += v[l] * x[c[l] as usize];
+        }
+    }
+    let mut tail = 0.0;
+    for (&c, &v) in cr.iter().zip(vr) {
+        tail += v * x[c as usize];
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// The first flat position `≥ from` that is present, with geometric gaps.

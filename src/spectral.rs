@@ -1,5 +1,5 @@
 //! Spectral radius of a real square matrix: exact (dense eigenvalues, faer) for small
-//! matrices, implicitly restarted Arnoldi for large sparse ones.
+//! matrices, restarted Arnoldi (Krylov–Schur, real arithmetic) for large sparse ones.
 //!
 //! Both compute the *shifted* radius `max |λ + shift|` over the eigenvalues λ: `shift = 0`
 //! is the spectral radius ρ(W); the leaky map `(1−α)I + αW` has radius
@@ -41,7 +41,7 @@ pub enum SpectralMethod {
     Auto,
     /// Dense eigenvalues.
     Exact,
-    /// Implicitly restarted Arnoldi ([`arnoldi_radius`]).
+    /// Restarted Arnoldi, Krylov–Schur form ([`arnoldi_radius`]).
     Iterative {
         /// Relative residual `‖W y − θ y‖ / |θ|` at which the dominant Ritz pair is accepted.
         tolerance: f64,
@@ -160,24 +160,32 @@ fn real_eigenvalues(a: faer::MatRef<'_, f64>) -> Result<Vec<c64>> {
     Ok((0..n).map(|i| c64::new(re[i], im[i])).collect())
 }
 
-/// Eigenvalues and right eigenvectors (columns) of a small dense complex matrix.
-fn complex_eigen(h: faer::MatRef<'_, c64>) -> Result<(Vec<c64>, faer::Mat<c64>)> {
+/// Eigenvalues of a small dense real matrix, with right eigenvectors in faer's real
+/// convention (a complex pair at i, i + 1 has vector `u[:, i] ± i u[:, i + 1]`).
+struct RitzPairs {
+    values: Vec<c64>,
+    vectors: faer::Mat<f64>,
+}
+
+fn real_eigen(h: faer::MatRef<'_, f64>) -> Result<RitzPairs> {
     use faer::dyn_stack::{MemBuffer, MemStack};
     use faer::linalg::evd::{self, ComputeEigenvectors};
     let m = h.nrows();
-    let mut s = faer::diag::Diag::<c64>::zeros(m);
-    let mut u = faer::Mat::<c64>::zeros(m, m);
+    let mut re = faer::diag::Diag::<f64>::zeros(m);
+    let mut im = faer::diag::Diag::<f64>::zeros(m);
+    let mut u = faer::Mat::<f64>::zeros(m, m);
     let par = faer::Par::Seq;
-    let scratch = evd::evd_scratch::<c64>(
+    let scratch = evd::evd_scratch::<f64>(
         m,
         ComputeEigenvectors::No,
         ComputeEigenvectors::Yes,
         par,
         Default::default(),
     );
-    evd::evd_cplx(
+    evd::evd_real(
         h,
-        s.as_mut(),
+        re.as_mut(),
+        im.as_mut(),
         None,
         Some(u.as_mut()),
         par,
@@ -189,7 +197,33 @@ fn complex_eigen(h: faer::MatRef<'_, c64>) -> Result<(Vec<c64>, faer::Mat<c64>)>
         iterations: 0,
         residual: f64::NAN,
     })?;
-    Ok(((0..m).map(|i| s[i]).collect(), u))
+    Ok(RitzPairs {
+        values: (0..m).map(|i| c64::new(re[i], im[i])).collect(),
+        vectors: u,
+    })
+}
+
+impl RitzPairs {
+    /// The eigenvector columns of eigenvalue `i`: `(first, Some(second))` for a member of
+    /// a complex pair, `(i, None)` for a real eigenvalue.
+    fn columns(&self, i: usize) -> (usize, Option<usize>) {
+        if self.values[i].im == 0.0 {
+            return (i, None);
+        }
+        // Pairs are stored consecutively; find whether i opens or closes its pair.
+        let mut j = 0;
+        while j < self.values.len() {
+            if self.values[j].im == 0.0 {
+                j += 1;
+                continue;
+            }
+            if j == i || j + 1 == i {
+                return (j, Some(j + 1));
+            }
+            j += 2;
+        }
+        (i, None)
+    }
 }
 
 /// Parameters of [`arnoldi_radius`].
@@ -233,13 +267,15 @@ impl Default for ArnoldiOptions {
 }
 
 /// `max |λ + shift|` over the eigenvalues of the real `n × n` operator `matvec`
-/// (`matvec(x, y)` sets `y = A x`), by implicitly restarted Arnoldi (Sorensen 1992) in
-/// complex arithmetic with exact shifts.
+/// (`matvec(x, y)` sets `y = A x`), by the Krylov–Schur restarted Arnoldi method
+/// (Stewart 2001) in real arithmetic: at each restart the `kept` Ritz vectors of largest
+/// `|θ|` (complex pairs kept whole, as a real two-dimensional invariant subspace) are
+/// kept, which is equivalent to implicit restarts with exact shifts (Sorensen 1992).
 ///
 /// Deterministic: the start vector is a fixed pseudo-random sequence. Works for a complex
 /// leading pair (the usual case for random reservoirs), where power iteration oscillates.
-/// Cost per restart: `basis − kept` products with A (each applied to a real and an
-/// imaginary part), O(n · basis²) orthogonalization, O(basis³) for the Ritz values.
+/// Cost per restart: about `basis − kept` real products with A, O(n · basis²)
+/// orthogonalization, O(basis³) for the Ritz values and vectors of the small projection.
 ///
 /// # Errors
 /// [`Error::NoConvergence`] when the dominant Ritz pair's residual does not reach
@@ -273,7 +309,7 @@ pub struct ArnoldiReport {
     pub radius: f64,
     /// Restarts performed (0 if the first factorization converged).
     pub restarts: usize,
-    /// Products with A (each complex product counts as two).
+    /// Products with A (real vectors).
     pub products: usize,
     /// Relative residual of the accepted Ritz pair.
     pub residual: f64,
@@ -317,19 +353,19 @@ pub fn arnoldi<F: FnMut(&[f64], &mut [f64])>(
         });
     }
     let k = options.kept.min(m - 1);
-    let mut arnoldi = Arnoldi::new(n, m, options.shift);
-    arnoldi.start();
+    let mut ks = KrylovSchur::new(n, m, options.shift);
+    ks.start();
     let mut residual = f64::INFINITY;
     let mut filled = 0;
     let mut products = 0;
     for restart in 0..options.max_restarts {
-        arnoldi.extend(filled, &mut matvec);
-        products += 2 * (m - filled);
-        let (ritz, vectors) = complex_eigen(arnoldi.h.as_ref())?;
-        let order = order_by_modulus(&ritz);
+        ks.extend(filled, &mut matvec);
+        products += m - filled;
+        let ritz = real_eigen(ks.h.as_ref())?;
+        let order = order_by_modulus(&ritz.values);
         let best = order[0];
-        let theta = ritz[best].norm();
-        residual = arnoldi.ritz_residual(vectors.col(best)) / theta.max(f64::MIN_POSITIVE);
+        let theta = ritz.values[best].norm();
+        residual = ks.ritz_residual(&ritz, best) / theta.max(f64::MIN_POSITIVE);
         if residual <= options.tolerance {
             return Ok(ArnoldiReport {
                 radius: theta,
@@ -338,12 +374,10 @@ pub fn arnoldi<F: FnMut(&[f64], &mut [f64])>(
                 residual,
             });
         }
-        let shifts: Vec<c64> = order[k..].iter().map(|&i| ritz[i]).collect();
-        arnoldi.restart(k, &shifts);
-        filled = k;
+        filled = ks.restart(&ritz, &order, k);
     }
     Err(Error::NoConvergence {
-        what: "spectral radius (implicitly restarted Arnoldi)",
+        what: "spectral radius (restarted Arnoldi)",
         iterations: options.max_restarts,
         residual,
     })
@@ -387,44 +421,46 @@ fn order_by_modulus(values: &[c64]) -> Vec<usize> {
     order
 }
 
-/// Arnoldi factorization `A V_m = V_m H_m + f e_mᵀ` with complex vectors stored as
-/// separate real and imaginary parts (A is real, so `A v = A re + i A im`).
-struct Arnoldi {
+/// Krylov–Schur factorization `A V_m = V_m H_m + f e_mᵀ` in real arithmetic (Stewart
+/// 2001): after a restart the leading block of H is the Rayleigh quotient of the kept
+/// invariant subspace and row `k` carries the coupling to f, so H is not Hessenberg.
+struct KrylovSchur {
     n: usize,
     m: usize,
     shift: f64,
-    /// `m + 1` basis vectors, real parts, each of length n (the last is `f / ‖f‖`).
-    re: Vec<f64>,
-    im: Vec<f64>,
-    /// `m × m` upper Hessenberg.
-    h: faer::Mat<c64>,
+    /// `m + 1` orthonormal basis vectors, each of length n (the last is `f / ‖f‖`).
+    v: Vec<f64>,
+    /// `m × m` Rayleigh quotient.
+    h: faer::Mat<f64>,
     /// `‖f‖`.
     beta: f64,
-    work_re: Vec<f64>,
-    work_im: Vec<f64>,
-    coeffs: Vec<c64>,
+    /// Largest |H| entry seen (scale for the breakdown test).
+    scale: f64,
+    work: Vec<f64>,
+    coeffs: Vec<f64>,
+    /// One Gram–Schmidt pass's coefficients.
+    pass: Vec<f64>,
 }
 
-impl Arnoldi {
+impl KrylovSchur {
     fn new(n: usize, m: usize, shift: f64) -> Self {
         Self {
             n,
             m,
             shift,
-            re: vec![0.0; (m + 1) * n],
-            im: vec![0.0; (m + 1) * n],
+            v: vec![0.0; (m + 1) * n],
             h: faer::Mat::zeros(m, m),
             beta: 0.0,
-            work_re: vec![0.0; n],
-            work_im: vec![0.0; n],
-            coeffs: vec![c64::new(0.0, 0.0); m + 1],
+            scale: f64::MIN_POSITIVE,
+            work: vec![0.0; n],
+            coeffs: vec![0.0; m + 1],
+            pass: vec![0.0; m + 1],
         }
     }
 
     /// Fixed, non-special start vector (splitmix64 hashes mapped to [−1, 1)).
     fn start(&mut self) {
-        fill_pseudo_random(&mut self.work_re, 0x5eed);
-        self.work_im.fill(0.0);
+        fill_pseudo_random(&mut self.work, 0x5eed);
         let norm = self.orthogonalize(0);
         self.store(0, norm);
     }
@@ -433,48 +469,39 @@ impl Arnoldi {
     fn extend<F: FnMut(&[f64], &mut [f64])>(&mut self, j0: usize, matvec: &mut F) {
         let n = self.n;
         for j in j0..self.m {
-            let (vr, vi) = (j * n..(j + 1) * n, j * n..(j + 1) * n);
-            matvec(&self.re[vr.clone()], &mut self.work_re);
-            matvec(&self.im[vi.clone()], &mut self.work_im);
-            for i in 0..n {
-                self.work_re[i] += self.shift * self.re[vr.start + i];
-                self.work_im[i] += self.shift * self.im[vi.start + i];
+            let vj = j * n..(j + 1) * n;
+            matvec(&self.v[vj.clone()], &mut self.work);
+            if self.shift != 0.0 {
+                for (w, &x) in self.work.iter_mut().zip(&self.v[vj]) {
+                    *w += self.shift * x;
+                }
             }
             let mut norm = self.orthogonalize(j + 1);
             for i in 0..=j {
                 self.h[(i, j)] = self.coeffs[i];
+                self.scale = self.scale.max(self.coeffs[i].abs());
             }
             let mut coupling = norm;
-            if norm <= 1e-12 * self.h_scale() {
+            if norm <= 1e-12 * self.scale.max(norm) {
                 // Invariant subspace: its Ritz values are exact; continue with a fresh
-                // direction orthogonal to V (no coupling: H gets a zero subdiagonal).
+                // direction orthogonal to V (no coupling: a zero entry below the block).
                 coupling = 0.0;
                 norm = self.fresh_direction(j + 1);
             }
+            self.scale = self.scale.max(coupling);
             self.beta = coupling;
             if j + 1 < self.m {
-                self.h[(j + 1, j)] = c64::new(coupling, 0.0);
+                self.h[(j + 1, j)] = coupling;
             }
             self.store(j + 1, norm);
         }
-    }
-
-    fn h_scale(&self) -> f64 {
-        let mut s = 0.0f64;
-        for j in 0..self.m {
-            for i in 0..self.m {
-                s = s.max(self.h[(i, j)].norm());
-            }
-        }
-        s.max(f64::MIN_POSITIVE)
     }
 
     /// A deterministic pseudo-random vector orthogonal to the first `columns` basis
     /// vectors, left in `work`; returns its norm (0 if V already spans everything).
     fn fresh_direction(&mut self, columns: usize) -> f64 {
         for attempt in 0..3u64 {
-            fill_pseudo_random(&mut self.work_re, 0xf00d + attempt);
-            self.work_im.fill(0.0);
+            fill_pseudo_random(&mut self.work, 0xf00d + attempt);
             let norm = self.orthogonalize(columns);
             if norm > 1e-8 {
                 return norm;
@@ -487,11 +514,11 @@ impl Arnoldi {
     /// second pass only when the first lost more than 30 % of the norm (DGKS criterion);
     /// the coefficients go to `self.coeffs`. Returns `‖work‖`.
     fn orthogonalize(&mut self, columns: usize) -> f64 {
-        self.coeffs[..columns].fill(c64::new(0.0, 0.0));
-        let mut before = norm2(&self.work_re, &self.work_im);
+        self.coeffs[..columns].fill(0.0);
+        let mut before = dot(&self.work, &self.work).sqrt();
         for _pass in 0..2 {
             self.project_out(columns);
-            let after = norm2(&self.work_re, &self.work_im);
+            let after = dot(&self.work, &self.work).sqrt();
             if after > 0.7 * before {
                 return after;
             }
@@ -500,22 +527,15 @@ impl Arnoldi {
         before
     }
 
-    /// `work −= V h` with `h = Vᴴ work` (one classical Gram–Schmidt pass).
+    /// `work −= V h` with `h = Vᵀ work` (one classical Gram–Schmidt pass).
     fn project_out(&mut self, columns: usize) {
         let n = self.n;
         for c in 0..columns {
-            let (vr, vi) = (&self.re[c * n..(c + 1) * n], &self.im[c * n..(c + 1) * n]);
-            let h = conj_dot(vr, vi, &self.work_re, &self.work_im);
-            for (((wr, wi), &ar), &ai) in self
-                .work_re
-                .iter_mut()
-                .zip(self.work_im.iter_mut())
-                .zip(vr)
-                .zip(vi)
-            {
-                *wr -= h.re * ar - h.im * ai;
-                *wi -= h.re * ai + h.im * ar;
-            }
+            self.pass[c] = dot(&self.v[c * n..(c + 1) * n], &self.work);
+        }
+        for c in 0..columns {
+            let h = self.pass[c];
+            axpy_neg(&mut self.work, h, &self.v[c * n..(c + 1) * n]);
             self.coeffs[c] += h;
         }
     }
@@ -524,155 +544,139 @@ impl Arnoldi {
     fn store(&mut self, j: usize, norm: f64) {
         let n = self.n;
         let scale = if norm > 0.0 { 1.0 / norm } else { 0.0 };
-        for i in 0..n {
-            self.re[j * n + i] = self.work_re[i] * scale;
-            self.im[j * n + i] = self.work_im[i] * scale;
+        for (o, &w) in self.v[j * n..(j + 1) * n].iter_mut().zip(&self.work) {
+            *o = w * scale;
         }
     }
 
-    /// `‖A V y − θ V y‖ = β |y_m|` for a unit Ritz vector y of H.
-    fn ritz_residual(&self, y: faer::ColRef<'_, c64>) -> f64 {
-        let norm = (0..self.m).map(|i| y[i].norm_sqr()).sum::<f64>().sqrt();
-        self.beta * y[self.m - 1].norm() / norm.max(f64::MIN_POSITIVE)
+    /// `‖A V y − θ V y‖ / ‖y‖ = β |y_m| / ‖y‖` for Ritz pair `i` of H.
+    fn ritz_residual(&self, ritz: &RitzPairs, i: usize) -> f64 {
+        let m = self.m;
+        let u = &ritz.vectors;
+        let (a, b) = ritz.columns(i);
+        let col_norm2 = |c: usize| (0..m).map(|r| u[(r, c)] * u[(r, c)]).sum::<f64>();
+        let (last, norm) = match b {
+            None => (u[(m - 1, a)].abs(), col_norm2(a).sqrt()),
+            Some(b) => (
+                u[(m - 1, a)].hypot(u[(m - 1, b)]),
+                (col_norm2(a) + col_norm2(b)).sqrt(),
+            ),
+        };
+        self.beta * last / norm.max(f64::MIN_POSITIVE)
     }
 
-    /// Implicit restart: applies `shifts` as single-shift QR steps to H, compresses the
-    /// factorization to `k` columns (Sorensen's update of V, H and f).
-    fn restart(&mut self, k: usize, shifts: &[c64]) {
+    /// Krylov–Schur restart: keeps the real invariant subspace of H spanned by the Ritz
+    /// vectors `order[..k]` (a complex pair is kept whole), orthonormalized to Z, so that
+    /// `A (V Z) = (V Z) (Zᵀ H Z) + f (Zᵀ e_m)ᵀ`. Returns the new number of columns.
+    fn restart(&mut self, ritz: &RitzPairs, order: &[usize], k: usize) -> usize {
         let (n, m) = (self.n, self.m);
-        let mut q = faer::Mat::<c64>::identity(m, m);
-        for &mu in shifts {
-            shifted_qr_step(&mut self.h, &mut q, mu);
+        let u = &ritz.vectors;
+        // Columns of U spanning the wanted subspace, in order, pairs together.
+        let mut cols: Vec<usize> = Vec::with_capacity(k + 1);
+        for &i in &order[..k] {
+            let (a, b) = ritz.columns(i);
+            if cols.contains(&a) {
+                continue;
+            }
+            let width = 1 + usize::from(b.is_some());
+            if cols.len() + width >= m {
+                break;
+            }
+            cols.push(a);
+            if let Some(b) = b {
+                cols.push(b);
+            }
         }
-        // New basis: V Q[:, 0..=k] (k + 1 columns: k kept and the one feeding f).
-        let mut new_re = vec![0.0; (k + 1) * n];
-        let mut new_im = vec![0.0; (k + 1) * n];
-        for c in 0..=k {
-            for l in 0..m {
-                let qlc = q[(l, c)];
-                if qlc.re == 0.0 && qlc.im == 0.0 {
-                    continue;
+        // Modified Gram–Schmidt, twice, dropping columns that collapse.
+        let mut z: Vec<Vec<f64>> = Vec::with_capacity(cols.len());
+        for &c in &cols {
+            let mut col: Vec<f64> = (0..m).map(|r| u[(r, c)]).collect();
+            let start = dot(&col, &col).sqrt();
+            for _ in 0..2 {
+                for q in &z {
+                    let h = dot(q, &col);
+                    axpy_neg(&mut col, h, q);
                 }
-                let (vr, vi) = (&self.re[l * n..(l + 1) * n], &self.im[l * n..(l + 1) * n]);
-                let (or, oi) = (
-                    &mut new_re[c * n..(c + 1) * n],
-                    &mut new_im[c * n..(c + 1) * n],
-                );
-                for i in 0..n {
-                    or[i] += qlc.re * vr[i] - qlc.im * vi[i];
-                    oi[i] += qlc.re * vi[i] + qlc.im * vr[i];
+            }
+            let norm = dot(&col, &col).sqrt();
+            if norm > 1e-10 * start.max(f64::MIN_POSITIVE) {
+                col.iter_mut().for_each(|x| *x /= norm);
+                z.push(col);
+            }
+        }
+        let kk = z.len().max(1);
+        if z.is_empty() {
+            // Degenerate: keep the first basis vector.
+            let mut e = vec![0.0; m];
+            e[0] = 1.0;
+            z.push(e);
+        }
+        // T = Zᵀ H Z, b = Zᵀ e_m.
+        let hz: Vec<Vec<f64>> = z
+            .iter()
+            .map(|q| {
+                (0..m)
+                    .map(|r| (0..m).map(|l| self.h[(r, l)] * q[l]).sum())
+                    .collect()
+            })
+            .collect();
+        let mut t = vec![0.0; kk * kk];
+        for i in 0..kk {
+            for j in 0..kk {
+                t[i * kk + j] = dot(&z[i], &hz[j]);
+            }
+        }
+        // New basis V Z, then f's direction moves to column kk.
+        let mut new_v = vec![0.0; kk * n];
+        for (c, q) in z.iter().enumerate() {
+            let out = &mut new_v[c * n..(c + 1) * n];
+            for (l, &ql) in q.iter().enumerate() {
+                if ql != 0.0 {
+                    axpy_neg(out, -ql, &self.v[l * n..(l + 1) * n]);
                 }
             }
         }
-        // f_k = v⁺_{k} · H⁺[k, k−1] + f_m · Q[m−1, k−1]
-        let hk = if k < m {
-            self.h[(k, k - 1)]
-        } else {
-            c64::new(0.0, 0.0)
-        };
-        let sigma = q[(m - 1, k - 1)] * self.beta;
-        for i in 0..n {
-            let (ar, ai) = if k < m {
-                (new_re[k * n + i], new_im[k * n + i])
-            } else {
-                (0.0, 0.0)
-            };
-            let (fr, fi) = (self.re[m * n + i], self.im[m * n + i]);
-            self.work_re[i] = ar * hk.re - ai * hk.im + fr * sigma.re - fi * sigma.im;
-            self.work_im[i] = ar * hk.im + ai * hk.re + fr * sigma.im + fi * sigma.re;
-        }
-        self.re[..k * n].copy_from_slice(&new_re[..k * n]);
-        self.im[..k * n].copy_from_slice(&new_im[..k * n]);
-        // Keep f orthogonal to the kept basis (guards against drift over many restarts).
-        let norm = self.orthogonalize(k);
+        self.v.copy_within(m * n..(m + 1) * n, kk * n);
+        self.v[..kk * n].copy_from_slice(&new_v);
         for j in 0..m {
             for i in 0..m {
-                if i >= k || j >= k {
-                    self.h[(i, j)] = c64::new(0.0, 0.0);
-                }
+                self.h[(i, j)] = 0.0;
             }
         }
-        for i in 0..k {
-            self.h[(i, k - 1)] += self.coeffs[i];
+        for i in 0..kk {
+            for j in 0..kk {
+                self.h[(i, j)] = t[i * kk + j];
+            }
         }
-        if k < m {
-            self.h[(k, k - 1)] = c64::new(norm, 0.0);
+        for (j, q) in z.iter().enumerate() {
+            self.h[(kk, j)] = self.beta * q[m - 1];
         }
-        self.beta = norm;
-        self.store(k, norm);
+        kk
     }
 }
 
-/// One QR step with shift μ on the upper Hessenberg `h` (`h ← Gᴴ h G`), accumulating the
-/// rotations into `q` (`q ← q G`).
-fn shifted_qr_step(h: &mut faer::Mat<c64>, q: &mut faer::Mat<c64>, mu: c64) {
-    let m = h.nrows();
-    for i in 0..m {
-        h[(i, i)] -= mu;
-    }
-    let mut rotations = Vec::with_capacity(m - 1);
-    for i in 0..m - 1 {
-        let (a, b) = (h[(i, i)], h[(i + 1, i)]);
-        let r = (a.norm_sqr() + b.norm_sqr()).sqrt();
-        let (c, s) = if r == 0.0 {
-            (c64::new(1.0, 0.0), c64::new(0.0, 0.0))
-        } else {
-            (a / r, b / r)
-        };
-        for j in i..m {
-            let (x, y) = (h[(i, j)], h[(i + 1, j)]);
-            h[(i, j)] = c.conj() * x + s.conj() * y;
-            h[(i + 1, j)] = -s * x + c * y;
-        }
-        rotations.push((c, s));
-    }
-    for (i, &(c, s)) in rotations.iter().enumerate() {
-        for r in 0..(i + 2).min(m) {
-            let (x, y) = (h[(r, i)], h[(r, i + 1)]);
-            h[(r, i)] = x * c + y * s;
-            h[(r, i + 1)] = -x * s.conj() + y * c.conj();
-        }
-        for r in 0..m {
-            let (x, y) = (q[(r, i)], q[(r, i + 1)]);
-            q[(r, i)] = x * c + y * s;
-            q[(r, i + 1)] = -x * s.conj() + y * c.conj();
+/// `Σ a b` with eight independent lanes (vectorizes; fixed order: deterministic).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
         }
     }
-    for i in 0..m {
-        h[(i, i)] += mu;
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
     }
-    // Rounding leaves tiny entries below the subdiagonal; H must stay Hessenberg.
-    for j in 0..m {
-        for i in j + 2..m {
-            h[(i, j)] = c64::new(0.0, 0.0);
-        }
-    }
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
-/// `Σ conj(v) w` for v = vr + i vi, w = wr + i wi, with four independent lanes so that
-/// the loop vectorizes (fixed order: deterministic).
-fn conj_dot(vr: &[f64], vi: &[f64], wr: &[f64], wi: &[f64]) -> c64 {
-    let (mut re, mut im) = ([0.0f64; 4], [0.0f64; 4]);
-    let chunks = vr.len() / 4 * 4;
-    for k in (0..chunks).step_by(4) {
-        for l in 0..4 {
-            let i = k + l;
-            re[l] += vr[i] * wr[i] + vi[i] * wi[i];
-            im[l] += vr[i] * wi[i] - vi[i] * wr[i];
-        }
+/// `y −= a x`.
+fn axpy_neg(y: &mut [f64], a: f64, x: &[f64]) {
+    for (yi, &xi) in y.iter_mut().zip(x) {
+        *yi -= a * xi;
     }
-    for i in chunks..vr.len() {
-        re[0] += vr[i] * wr[i] + vi[i] * wi[i];
-        im[0] += vr[i] * wi[i] - vi[i] * wr[i];
-    }
-    c64::new(
-        (re[0] + re[1]) + (re[2] + re[3]),
-        (im[0] + im[1]) + (im[2] + im[3]),
-    )
-}
-
-fn norm2(re: &[f64], im: &[f64]) -> f64 {
-    conj_dot(re, im, re, im).re.sqrt()
 }
 
 /// Deterministic values in [−1, 1) from splitmix64.

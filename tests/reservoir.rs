@@ -846,3 +846,71 @@ fn tune_arnoldi() {
         }
     }
 }
+
+/// Timing aid, not a check: `cargo test --release --test reservoir build_timing -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn build_timing() {
+    let only: Option<usize> = std::env::var("TIMING_UNITS")
+        .ok()
+        .map(|v| v.parse().unwrap());
+    for (units, density) in [(400, 0.1), (2000, 0.1), (10_000, 0.01)] {
+        if only.is_some_and(|o| o != units) {
+            continue;
+        }
+        let w = resq::init::random_sparse(
+            units,
+            units,
+            density,
+            &WeightDistribution::paper_recurrent(),
+            &mut seeded_rng(1),
+            &mut seeded_rng(2),
+        );
+        let sweep = std::env::var("TIMING_SWEEP").is_ok();
+        for (basis, kept, tolerance) in [
+            (60, 20, 1e-12),
+            (40, 15, 1e-10),
+            (60, 20, 1e-10),
+            (30, 10, 1e-10),
+            (40, 15, 1e-6),
+            (60, 20, 1e-6),
+            (30, 10, 1e-6),
+            (80, 30, 1e-6),
+        ] {
+            if !sweep && basis != 60 {
+                continue;
+            }
+            let t = std::time::Instant::now();
+            let o = ArnoldiOptions {
+                basis,
+                kept,
+                tolerance,
+                ..ArnoldiOptions::default()
+            };
+            let rep = spectral::arnoldi(units, |x, y| w.mul_vec(x, y), &o).unwrap();
+            println!(
+                "n={units} m={basis} k={kept} tol={tolerance:e}: radius {} restarts {} products {} in {:?}",
+                rep.radius,
+                rep.restarts,
+                rep.products,
+                t.elapsed()
+            );
+        }
+        let t = std::time::Instant::now();
+        let r = ReservoirConfig {
+            units,
+            density,
+            ..ReservoirConfig::paper()
+        }
+        .build(&mut seeded_rng(1))
+        .unwrap();
+        println!(
+            "n={units} build {:?} ({})",
+            t.elapsed(),
+            r.spectral_radius()
+        );
+        let t = std::time::Instant::now();
+        let eff = r.effective_spectral_radius();
+        println!("n={units} effective {eff} in {:?}", t.elapsed());
+    }
+}

@@ -200,10 +200,10 @@ impl ReservoirConfig {
     /// Validates, draws W, W_in and b from independent sub-streams of `rng` (see
     /// [`SubStreams`]), rescales W to the target spectral radius and lays it out.
     ///
-    /// Same seed, same reservoir, bit for bit. Cost: O(nnz(W) + n · inputs) draws plus the
-    /// spectral radius (twice: ρ(W) and the leaky map's, unless α = 1 or ρ = 0): currently
-    /// ≈ 150 ms for the paper's reservoir, ≈ 2.3 s for n = 2000 at 10 %, ≈ 22 s for n = 10 000 at 1 %
-    /// (2-core machine, dominated by the Arnoldi runs).
+    /// Same seed, same reservoir, bit for bit. Cost: O(nnz(W) + n · inputs) draws plus one
+    /// spectral radius run for ρ(W) (the leaky map's radius is computed lazily, see
+    /// [`Reservoir::effective_spectral_radius`]), dominated by that run (see the crate's
+    /// `benches/reservoir.rs` for measured costs).
     ///
     /// # Errors
     /// Validation errors; [`Error::NoConvergence`] if the iterative spectral radius does not
@@ -235,7 +235,7 @@ impl ReservoirConfig {
         .to_dense();
         let mut bias_rng = streams.stream(Stream::Bias);
         let bias = (0..n).map(|_| self.bias.sample(&mut bias_rng)).collect();
-        let effective = effective_radius(&w, rho, self.leak_rate, self.spectral)?;
+        let effective = known_effective_radius(&w, rho, self.leak_rate);
         Ok(Reservoir::assemble(
             self.clone(),
             w,
@@ -293,15 +293,23 @@ fn measure_radius(w: &Csr, shift: f64, method: SpectralMethod) -> Result<f64> {
     }
 }
 
+/// ρ((1−α)I + αW) when it needs no eigenvalue computation (α = 1 or W = 0).
+fn known_effective_radius(w: &Csr, rho: f64, alpha: f64) -> Option<f64> {
+    if alpha == 1.0 {
+        Some(rho)
+    } else if w.nnz() == 0 {
+        Some(1.0 - alpha)
+    } else {
+        None
+    }
+}
+
 /// ρ((1−α)I + αW) = α · max |λ + (1−α)/α|.
 fn effective_radius(w: &Csr, rho: f64, alpha: f64, method: SpectralMethod) -> Result<f64> {
-    if alpha == 1.0 {
-        return Ok(rho);
+    match known_effective_radius(w, rho, alpha) {
+        Some(known) => Ok(known),
+        None => Ok(alpha * measure_radius(w, (1.0 - alpha) / alpha, method)?),
     }
-    if w.nnz() == 0 {
-        return Ok(1.0 - alpha);
-    }
-    Ok(alpha * measure_radius(w, (1.0 - alpha) / alpha, method)?)
 }
 
 /// A built echo state network: fixed random weights and the update of eq. (5).
@@ -335,7 +343,8 @@ pub struct Reservoir {
     w_in_columns: Vec<f64>,
     bias: Vec<f64>,
     rho: f64,
-    effective_rho: f64,
+    /// ρ((1−α)I + αW), computed on first use (it costs a second eigenvalue run).
+    effective_rho: std::sync::OnceLock<f64>,
     kernel: Kernel,
 }
 
@@ -346,7 +355,7 @@ impl Reservoir {
         w_in: Vec<f64>,
         bias: Vec<f64>,
         rho: f64,
-        effective_rho: f64,
+        effective_rho: Option<f64>,
     ) -> Self {
         let (n, m) = (config.units, config.inputs);
         let w_in_columns = (0..m * n).map(|k| w_in[(k % n) * m + k / n]).collect();
@@ -358,7 +367,9 @@ impl Reservoir {
             w_in_columns,
             bias,
             rho,
-            effective_rho,
+            effective_rho: effective_rho
+                .map(std::sync::OnceLock::from)
+                .unwrap_or_default(),
             kernel,
         }
     }
@@ -412,13 +423,50 @@ impl Reservoir {
     /// The spectral radius of the linearized leaky map, ρ((1−α)I + αW), at most
     /// `1 − α + α ρ(W)`.
     ///
+    /// Computed on the first call (one more eigenvalue run by the config's
+    /// [`SpectralMethod`], as expensive as the build's ρ(W); free for α = 1 or W = 0)
+    /// and cached; clones made afterwards share the cached value.
+    ///
+    /// # Panics
+    /// If the iterative method does not converge (the build's own ρ(W) run did, so this is
+    /// not expected); [`try_effective_spectral_radius`](Self::try_effective_spectral_radius)
+    /// returns that case as an error.
+    ///
     /// ```
     /// let r = resq::ReservoirConfig { units: 100, inputs: 1, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
     /// assert!(r.effective_spectral_radius() <= 0.9 + 0.1 * 0.9 + 1e-12);
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn effective_spectral_radius(&self) -> f64 {
-        self.effective_rho
+        match self.try_effective_spectral_radius() {
+            Ok(value) => value,
+            Err(e) => panic!("effective spectral radius: {e}"),
+        }
+    }
+
+    /// [`effective_spectral_radius`](Self::effective_spectral_radius), with
+    /// non-convergence as an error instead of a panic (a failure is not cached).
+    ///
+    /// # Errors
+    /// [`Error::NoConvergence`] if the iterative method does not converge.
+    ///
+    /// ```
+    /// let r = resq::ReservoirConfig { units: 100, inputs: 1, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let eff = r.try_effective_spectral_radius()?;
+    /// assert!(eff > 0.9 && eff <= 0.9 + 0.1 * 0.9 + 1e-12);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn try_effective_spectral_radius(&self) -> Result<f64> {
+        if let Some(&value) = self.effective_rho.get() {
+            return Ok(value);
+        }
+        let value = effective_radius(
+            &self.w,
+            self.rho,
+            self.config.leak_rate,
+            self.config.spectral,
+        )?;
+        Ok(*self.effective_rho.get_or_init(|| value))
     }
 
     /// The layout the product `W x` uses.

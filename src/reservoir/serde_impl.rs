@@ -18,7 +18,8 @@ pub(super) struct ReservoirData {
     input_weights: Vec<f64>,
     bias: Vec<f64>,
     spectral_radius: f64,
-    effective_spectral_radius: f64,
+    /// `None` (null) if it had not been computed yet: it is then computed on first use.
+    effective_spectral_radius: Option<f64>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -52,7 +53,7 @@ impl From<Reservoir> for ReservoirData {
             input_weights: r.w_in,
             bias: r.bias,
             spectral_radius: r.rho,
-            effective_spectral_radius: r.effective_rho,
+            effective_spectral_radius: r.effective_rho.get().copied(),
         }
     }
 }
@@ -111,7 +112,12 @@ fn model(what: &'static str, reason: String) -> Error {
 
 /// The stored radii must be those the config asks for (they are not recomputed: that
 /// would cost as much as a build).
-fn check_radii(config: &ReservoirConfig, w: &Csr, rho: f64, effective: f64) -> Result<(), Error> {
+fn check_radii(
+    config: &ReservoirConfig,
+    w: &Csr,
+    rho: f64,
+    effective: Option<f64>,
+) -> Result<(), Error> {
     let target = config.spectral_radius;
     if target == 0.0 {
         if w.nnz() != 0 || rho != 0.0 {
@@ -131,6 +137,9 @@ fn check_radii(config: &ReservoirConfig, w: &Csr, rho: f64, effective: f64) -> R
     }
     let alpha = config.leak_rate;
     let bound = (1.0 - alpha) + alpha * rho;
+    let Some(effective) = effective else {
+        return Ok(());
+    };
     if !(effective.is_finite() && effective >= 0.0 && effective <= bound * (1.0 + 1e-9)) {
         return Err(model(
             "effective spectral radius",
