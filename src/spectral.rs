@@ -23,7 +23,7 @@ use faer::c64;
 ///
 /// | variant | cost | accuracy |
 /// |---|---|---|
-/// | `Auto` (default) | `Exact` for n ≤ [`EXACT_MAX_UNITS`], else `Iterative` with the default options | as chosen |
+/// | `Auto` (default) | `Exact` for n ≤ [`EXACT_MAX_UNITS`], else `Iterative` with the default options (tolerance [`AUTO_LARGE_TOLERANCE`] above [`AUTO_TIGHT_MAX_UNITS`] units) | as chosen |
 /// | `Exact` | O(n³) dense eigenvalues (faer, single-threaded) | ≈ machine precision |
 /// | `Iterative` | O(restarts · basis · (nnz + n · basis)) | residual ≤ `tolerance` · ρ |
 ///
@@ -52,6 +52,15 @@ pub enum SpectralMethod {
 
 /// Largest size for which [`SpectralMethod::Auto`] uses dense eigenvalues.
 pub const EXACT_MAX_UNITS: usize = 64;
+
+/// Up to this size [`SpectralMethod::Auto`]'s iterative runs use the default tolerance
+/// (1e-12: ρ within ≈ 1e-13 relative in tests); above it [`AUTO_LARGE_TOLERANCE`].
+pub const AUTO_TIGHT_MAX_UNITS: usize = 1000;
+
+/// [`SpectralMethod::Auto`]'s residual tolerance above [`AUTO_TIGHT_MAX_UNITS`] units:
+/// about half the restarts of 1e-12 at n = 2000–10 000, and ρ still within ≈ 1e-9
+/// relative there (measured against 1e-12 runs).
+pub const AUTO_LARGE_TOLERANCE: f64 = 1e-8;
 
 impl SpectralMethod {
     /// Checks the iterative parameters (`0 < tolerance < 1`, `max_restarts ≥ 1`).
@@ -92,7 +101,11 @@ impl SpectralMethod {
         match *self {
             Self::Exact => None,
             Self::Auto if units <= EXACT_MAX_UNITS => None,
-            Self::Auto => Some(ArnoldiOptions::default()),
+            Self::Auto if units <= AUTO_TIGHT_MAX_UNITS => Some(ArnoldiOptions::default()),
+            Self::Auto => Some(ArnoldiOptions {
+                tolerance: AUTO_LARGE_TOLERANCE,
+                ..ArnoldiOptions::default()
+            }),
             Self::Iterative {
                 tolerance,
                 max_restarts,

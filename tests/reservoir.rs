@@ -869,6 +869,7 @@ fn build_timing() {
         let sweep = std::env::var("TIMING_SWEEP").is_ok();
         for (basis, kept, tolerance) in [
             (60, 20, 1e-12),
+            (60, 20, 1e-8),
             (40, 15, 1e-10),
             (60, 20, 1e-10),
             (30, 10, 1e-10),

@@ -163,7 +163,7 @@ fn fill_f32(table: &mut Vec<f32>, x: &[f64]) {
 }
 
 /// The common magnitude of all values, if there is one.
-fn single_magnitude(values: &[f64]) -> Option<f64> {
+pub(crate) fn single_magnitude(values: &[f64]) -> Option<f64> {
     let s = values.first()?.abs();
     (s > 0.0 && values.iter().all(|v| v.abs() == s)).then_some(s)
 }

@@ -283,13 +283,65 @@ impl ReservoirConfig {
 
 /// `max |λ + shift|` over W's eigenvalues by the configured method.
 fn measure_radius(w: &Csr, shift: f64, method: SpectralMethod) -> Result<f64> {
-    match method.iterative_options(w.rows) {
-        None => spectral::dense_radius(w.rows, &w.to_dense(), shift),
-        Some(options) => spectral::arnoldi_radius(
-            w.rows,
-            |x, y| w.mul_vec(x, y),
-            &spectral::ArnoldiOptions { shift, ..options },
-        ),
+    let Some(options) = method.iterative_options(w.rows) else {
+        return spectral::dense_radius(w.rows, &w.to_dense(), shift);
+    };
+    let options = spectral::ArnoldiOptions { shift, ..options };
+    match SignedPattern::new(w) {
+        Some(signed) => spectral::arnoldi_radius(w.rows, |x, y| signed.mul_vec(x, y), &options),
+        None => spectral::arnoldi_radius(w.rows, |x, y| w.mul_vec(x, y), &options),
+    }
+}
+
+/// A single-magnitude W as `s · P` with P's ±1 entries packed as u32 columns with the sign
+/// in the top bit: 4 bytes per non-zero instead of 12, for the spectral run's products
+/// (memory-bound at large n). f64 throughout, like [`Csr::mul_vec`].
+struct SignedPattern<'a> {
+    scale: f64,
+    row_ptr: &'a [usize],
+    entries: Vec<u32>,
+}
+
+impl<'a> SignedPattern<'a> {
+    fn new(w: &'a Csr) -> Option<Self> {
+        let scale = kernel::single_magnitude(&w.values)?;
+        if w.cols > (1 << 31) {
+            return None;
+        }
+        let entries = w
+            .col_idx
+            .iter()
+            .zip(&w.values)
+            .map(|(&c, &v)| c | (u32::from(v < 0.0) << 31))
+            .collect();
+        Some(Self {
+            scale,
+            row_ptr: &w.row_ptr,
+            entries,
+        })
+    }
+
+    /// `y = W x`: per row, four accumulators of `±x[c]` (sign flipped by a bit), then × s.
+    fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        let signed = |e: u32| {
+            let v = x[(e & 0x7fff_ffff) as usize];
+            f64::from_bits(v.to_bits() ^ (u64::from(e >> 31) << 63))
+        };
+        for (r, out) in y.iter_mut().enumerate() {
+            let row = &self.entries[self.row_ptr[r]..self.row_ptr[r + 1]];
+            let mut acc = [0.0f64; 4];
+            let chunks = row.chunks_exact(4);
+            let mut tail = 0.0;
+            for &e in chunks.remainder() {
+                tail += signed(e);
+            }
+            for c in chunks {
+                for l in 0..4 {
+                    acc[l] += signed(c[l]);
+                }
+            }
+            *out = self.scale * ((acc[0] + acc[1]) + (acc[2] + acc[3]) + tail);
+        }
     }
 }
 
