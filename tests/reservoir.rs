@@ -765,6 +765,22 @@ mod serde_tests {
     }
 
     #[test]
+    fn lazy_effective_radius_is_saved_once_computed() {
+        let (r, json) = saved();
+        // Not computed at build (α < 1): saved as null, computed after loading.
+        assert!(json["effective_spectral_radius"].is_null());
+        let back: Reservoir = serde_json::from_value(json).unwrap();
+        let copy = r.clone();
+        let eff = r.effective_spectral_radius();
+        assert_eq!(back.effective_spectral_radius(), eff);
+        assert_eq!(copy.effective_spectral_radius(), eff);
+        let json = serde_json::to_value(&r).unwrap();
+        assert_eq!(json["effective_spectral_radius"].as_f64(), Some(eff));
+        let back: Reservoir = serde_json::from_value(json).unwrap();
+        assert_eq!(back.try_effective_spectral_radius().unwrap(), eff);
+    }
+
+    #[test]
     fn tampered_files_are_rejected() {
         let (_, json) = saved();
         let mut j = json.clone();
@@ -847,7 +863,8 @@ fn tune_arnoldi() {
     }
 }
 
-/// Timing aid, not a check: `cargo test --release --test reservoir build_timing -- --ignored --nocapture`.
+/// Timing aid, not a check: `cargo test --test reservoir build_timing -- --ignored
+/// --nocapture` (env `TIMING_UNITS=400` for one size, `TIMING_SWEEP=1` for more bases).
 #[test]
 #[ignore]
 fn build_timing() {
@@ -870,13 +887,9 @@ fn build_timing() {
         for (basis, kept, tolerance) in [
             (60, 20, 1e-12),
             (60, 20, 1e-8),
-            (40, 15, 1e-10),
-            (60, 20, 1e-10),
-            (30, 10, 1e-10),
-            (40, 15, 1e-6),
-            (60, 20, 1e-6),
-            (30, 10, 1e-6),
-            (80, 30, 1e-6),
+            (40, 15, 1e-12),
+            (50, 20, 1e-12),
+            (80, 30, 1e-12),
         ] {
             if !sweep && basis != 60 {
                 continue;

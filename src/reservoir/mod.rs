@@ -202,8 +202,9 @@ impl ReservoirConfig {
     ///
     /// Same seed, same reservoir, bit for bit. Cost: O(nnz(W) + n · inputs) draws plus one
     /// spectral radius run for ρ(W) (the leaky map's radius is computed lazily, see
-    /// [`Reservoir::effective_spectral_radius`]), dominated by that run (see the crate's
-    /// `benches/reservoir.rs` for measured costs).
+    /// [`Reservoir::effective_spectral_radius`]), which dominates: measured medians ≈ 20 ms
+    /// for the paper's reservoir, ≈ 0.24 s for n = 2000 at 10 %, ≈ 2.0 s for n = 10 000 at
+    /// 1 % (2-core machine, `benches/reservoir.rs`).
     ///
     /// # Errors
     /// Validation errors; [`Error::NoConvergence`] if the iterative spectral radius does not
