@@ -118,10 +118,7 @@ pub fn condition_stats(conditions: &[Condition], results: &[RunResult]) -> Vec<C
                 wall_per_run: rs.iter().map(|r| r.wall.as_secs_f64()).sum::<f64>()
                     / rs.len() as f64,
                 greedy_per_run: rs.iter().map(|r| r.greedy_success).collect(),
-                timing_per_run: rs
-                    .iter()
-                    .map(|r| (r.seed, r.wall.as_secs_f64(), r.refit_time.as_secs_f64()))
-                    .collect(),
+                timing_per_run: rs.iter().map(|r| (r.seed, r.wall.as_secs_f64(), r.refit_time.as_secs_f64())).collect(),
             }
         })
         .collect()

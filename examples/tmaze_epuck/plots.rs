@@ -180,11 +180,9 @@ pub fn fig6_trajectories(
                 if let Some(end) = t.path.last() {
                     let at = (end.x, end.y);
                     match t.outcome {
-                        Outcome::Success => chart.draw_series(std::iter::once(Circle::new(
-                            at,
-                            3,
-                            colour.filled(),
-                        )))?,
+                        Outcome::Success => {
+                            chart.draw_series(std::iter::once(Circle::new(at, 3, colour.filled())))?
+                        }
                         Outcome::Collision => chart.draw_series(std::iter::once(Cross::new(
                             at,
                             4,
