@@ -765,6 +765,22 @@ mod serde_tests {
     }
 
     #[test]
+    fn lazy_effective_radius_is_saved_once_computed() {
+        let (r, json) = saved();
+        // Not computed at build (α < 1): saved as null, computed after loading.
+        assert!(json["effective_spectral_radius"].is_null());
+        let back: Reservoir = serde_json::from_value(json).unwrap();
+        let copy = r.clone();
+        let eff = r.effective_spectral_radius();
+        assert_eq!(back.effective_spectral_radius(), eff);
+        assert_eq!(copy.effective_spectral_radius(), eff);
+        let json = serde_json::to_value(&r).unwrap();
+        assert_eq!(json["effective_spectral_radius"].as_f64(), Some(eff));
+        let back: Reservoir = serde_json::from_value(json).unwrap();
+        assert_eq!(back.try_effective_spectral_radius().unwrap(), eff);
+    }
+
+    #[test]
     fn tampered_files_are_rejected() {
         let (_, json) = saved();
         let mut j = json.clone();
@@ -844,5 +860,71 @@ fn tune_arnoldi() {
                 t.elapsed()
             );
         }
+    }
+}
+
+/// Timing aid, not a check: `cargo test --test reservoir build_timing -- --ignored
+/// --nocapture` (env `TIMING_UNITS=400` for one size, `TIMING_SWEEP=1` for more bases).
+#[test]
+#[ignore]
+fn build_timing() {
+    let only: Option<usize> = std::env::var("TIMING_UNITS")
+        .ok()
+        .map(|v| v.parse().unwrap());
+    for (units, density) in [(400, 0.1), (2000, 0.1), (10_000, 0.01)] {
+        if only.is_some_and(|o| o != units) {
+            continue;
+        }
+        let w = resq::init::random_sparse(
+            units,
+            units,
+            density,
+            &WeightDistribution::paper_recurrent(),
+            &mut seeded_rng(1),
+            &mut seeded_rng(2),
+        );
+        let sweep = std::env::var("TIMING_SWEEP").is_ok();
+        for (basis, kept, tolerance) in [
+            (60, 20, 1e-12),
+            (60, 20, 1e-8),
+            (40, 15, 1e-12),
+            (50, 20, 1e-12),
+            (80, 30, 1e-12),
+        ] {
+            if !sweep && basis != 60 {
+                continue;
+            }
+            let t = std::time::Instant::now();
+            let o = ArnoldiOptions {
+                basis,
+                kept,
+                tolerance,
+                ..ArnoldiOptions::default()
+            };
+            let rep = spectral::arnoldi(units, |x, y| w.mul_vec(x, y), &o).unwrap();
+            println!(
+                "n={units} m={basis} k={kept} tol={tolerance:e}: radius {} restarts {} products {} in {:?}",
+                rep.radius,
+                rep.restarts,
+                rep.products,
+                t.elapsed()
+            );
+        }
+        let t = std::time::Instant::now();
+        let r = ReservoirConfig {
+            units,
+            density,
+            ..ReservoirConfig::paper()
+        }
+        .build(&mut seeded_rng(1))
+        .unwrap();
+        println!(
+            "n={units} build {:?} ({})",
+            t.elapsed(),
+            r.spectral_radius()
+        );
+        let t = std::time::Instant::now();
+        let eff = r.effective_spectral_radius();
+        println!("n={units} effective {eff} in {:?}", t.elapsed());
     }
 }
