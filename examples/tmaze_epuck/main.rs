@@ -95,10 +95,10 @@ struct Cli {
     /// Sliding window of decisions whose samples each refit uses
     #[arg(long, default_value_t = 50_000)]
     window: u64,
-    /// Evict every sample exactly `window` decisions after it was made, instead of whole
-    /// refit batches (exact window, about twice the refit cost)
+    /// Let samples leave the window in whole refit batches instead of exactly `window`
+    /// decisions after they were made (about half the refit cost)
     #[arg(long)]
-    exact_window: bool,
+    batch_window: bool,
     /// Also write every trained agent as JSON (agents/CONDITION_RUN.json)
     #[arg(long)]
     save_agents: bool,
@@ -205,8 +205,8 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
             agent.horizon = cli.horizon;
             agent.retrain_every = cli.retrain_every;
             agent.window = cli.window;
-            if cli.exact_window {
-                agent.eviction = resq::WindowEviction::Sample;
+            if cli.batch_window {
+                agent.eviction = resq::WindowEviction::Batch;
             }
             if let Some(lambda) = cli.ridge {
                 agent.ridge.lambda = lambda;
@@ -487,7 +487,7 @@ mod tests {
             vec!["--ridge=-1"],
             vec!["--decisions", "5001"],
             vec!["--seed", "18446744073709551615"],
-            vec!["--retrain-every", "10"],
+            vec!["--retrain-every", "10", "--batch-window"],
             vec!["--threads", "0"],
         ] {
             let mut full = vec!["tmaze_epuck", "--quiet"];

@@ -129,7 +129,7 @@ impl ActionEncoding {
 /// | `discount` | 1.0 | [0, 1] | γ of eq. (4) |
 /// | `retrain_every` | 1 500 | ≥ 1 | decisions between refits |
 /// | `window` | 50 000 | ≥ 1 | refits use the samples of the last `window` decisions |
-/// | `eviction` | [`WindowEviction::Batch`] | — | samples leave the window exactly on time, or in their refit batches (half the refit cost) |
+/// | `eviction` | [`WindowEviction::Sample`] | — | samples leave the window exactly on time, or in their refit batches (`Batch`: half the refit cost) |
 /// | `learn_from_exploration` | `false` | bool | whether exploratory decisions are samples too (paper: no) |
 /// | `absorbing` | [`AbsorbingReward::default`] | — | how rewards extend past an episode's end |
 /// | `rebuild_every` | 100 | ≥ 0 | with `Sample` eviction, refits between exact rebuilds of the accumulator from the window (0 = never) |
@@ -202,7 +202,7 @@ impl FittedQConfig {
             discount: 1.0,
             retrain_every: 1_500,
             window: 50_000,
-            eviction: WindowEviction::Batch,
+            eviction: WindowEviction::Sample,
             learn_from_exploration: false,
             absorbing: AbsorbingReward::default(),
             rebuild_every: 100,
@@ -277,7 +277,11 @@ impl FittedQConfig {
 ///
 /// ```
 /// use resq::{FittedQConfig, WindowEviction};
-/// let too_many = FittedQConfig { retrain_every: 10, ..FittedQConfig::paper() }; // 5 001 batches
+/// let too_many = FittedQConfig {
+///     retrain_every: 10, // 5 001 batches
+///     eviction: WindowEviction::Batch,
+///     ..FittedQConfig::paper()
+/// };
 /// assert!(too_many.validate().is_err());
 /// let exact = FittedQConfig { eviction: WindowEviction::Sample, ..too_many };
 /// assert!(exact.validate().is_ok());

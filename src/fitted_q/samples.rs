@@ -217,21 +217,21 @@ impl EpisodeBuffer {
 /// How samples leave the sliding window of a [`FittedQ`](crate::FittedQ) agent.
 ///
 /// ```
-/// assert_eq!(resq::WindowEviction::default(), resq::WindowEviction::Batch);
+/// assert_eq!(resq::WindowEviction::default(), resq::WindowEviction::Sample);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum WindowEviction {
     /// Each sample leaves exactly `window` decisions after it was made: refits use the
     /// samples of precisely the last `window` decisions. Removing them costs a rank-k
-    /// update per refit (k ≈ `retrain_every`).
+    /// update per refit (k ≈ `retrain_every`). The default: the paper's window.
+    #[default]
     Sample,
     /// Samples leave in the batches they were added in (one batch per refit), once the
     /// batch's oldest sample is more than `window` decisions old. Refits then use the
     /// samples of the last `window − retrain_every − episode length` to `window`
     /// decisions. Each batch's sums are kept (≈ 1.3 MB at n = 400) so removing it costs
     /// O(n²) and leaves no rounding residue beyond ε²: about half the cost of a refit with `Sample`.
-    #[default]
     Batch,
 }
 

@@ -269,7 +269,10 @@ impl ReservoirConfig {
             &mut streams.stream(Stream::Values),
         );
         let rho0 = measure_radius(&w, 0.0, self.spectral)?;
-        if rho0.is_nan() || rho0 <= 0.0 {
+        // A nilpotent W measures as rounding noise, not exactly 0: rescaling that noise to
+        // the target would blow W up by orders of magnitude.
+        let largest = w.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if rho0.is_nan() || rho0 <= 1e-8 * largest {
             return Err(Error::InvalidParameter {
                 name: "spectral_radius",
                 value: self.spectral_radius.to_string(),
