@@ -146,8 +146,7 @@ fn environment_errors_propagate_and_abandon_only_the_episode() {
 #[test]
 fn a_failed_refit_keeps_the_decision_and_the_episode() {
     // Plain least squares with Cholesky only: 10 samples for 41 unknowns is singular.
-    let mut env = FixedLength::new(1_000);
-    let config = FittedQConfig {
+    let cholesky_only = FittedQConfig {
         ridge: resq::Ridge {
             lambda: 0.0,
             fit_intercept: true,
@@ -157,23 +156,15 @@ fn a_failed_refit_keeps_the_decision_and_the_episode() {
         retrain_every: 10,
         ..small_config(3)
     };
-    let mut agent = FittedQ::new(config, &env).unwrap();
+    let mut env = FixedLength::new(1_000);
+    let mut agent = FittedQ::new(cholesky_only.clone(), &env).unwrap();
     agent.run(&mut env, 9, &mut ()).unwrap();
     // No episode has ended, so the window is empty and the refit at 10 is skipped.
     let (report, _) = agent.step(&mut env, &mut ()).unwrap();
     assert_eq!(report.decision, 9);
+
     let mut env = FixedLength::new(5);
-    let config = FittedQConfig {
-        ridge: resq::Ridge {
-            lambda: 0.0,
-            fit_intercept: true,
-            solver: resq::Solver::Cholesky,
-        },
-        epsilon: EpsilonSchedule::constant(0.0).unwrap(),
-        retrain_every: 10,
-        ..small_config(3)
-    };
-    let mut agent = FittedQ::new(config, &env).unwrap();
+    let mut agent = FittedQ::new(cholesky_only, &env).unwrap();
     agent.run(&mut env, 9, &mut ()).unwrap();
     let err = agent.step(&mut env, &mut ()).unwrap_err();
     assert!(matches!(err, Error::Singular { size: 41, .. }), "{err:?}");

@@ -94,40 +94,32 @@ impl<'a> Policy<'a> {
         } else {
             (usize::MAX, DecisionKind::Greedy)
         };
-        let chosen = if kind == DecisionKind::Greedy {
-            scratch
-                .alternatives
-                .resize(scratch.allowed.len() * width, 0.0);
-            for (i, &a) in scratch.allowed.iter().enumerate() {
-                self.actions
-                    .write(a, &mut scratch.alternatives[i * width..(i + 1) * width]);
-            }
-            self.reservoir.candidates(
-                state,
-                &scratch.input,
-                &scratch.varied,
-                &scratch.alternatives,
-                &mut scratch.candidates,
-            )?;
-            self.best_candidate(rng, scratch)
+        // Greedy decisions need every allowed action's next state; the others only the
+        // executed one's. Either way: one recurrent product.
+        let greedy = kind == DecisionKind::Greedy;
+        let candidates: &[usize] = if greedy {
+            &scratch.allowed
         } else {
-            scratch.alternatives.resize(width, 0.0);
-            self.actions.write(action, &mut scratch.alternatives);
-            self.reservoir.candidates(
-                state,
-                &scratch.input,
-                &scratch.varied,
-                &scratch.alternatives,
-                &mut scratch.candidates,
-            )?;
-            0
+            std::slice::from_ref(&action)
+        };
+        scratch.alternatives.resize(candidates.len() * width, 0.0);
+        for (row, &a) in scratch.alternatives.chunks_exact_mut(width).zip(candidates) {
+            self.actions.write(a, row);
+        }
+        self.reservoir.candidates(
+            state,
+            &scratch.input,
+            &scratch.varied,
+            &scratch.alternatives,
+            &mut scratch.candidates,
+        )?;
+        let (chosen, action) = if greedy {
+            let best = self.best_candidate(rng, scratch);
+            (best, scratch.allowed[best])
+        } else {
+            (0, action)
         };
         scratch.candidates.commit(chosen, state);
-        let action = if kind == DecisionKind::Greedy {
-            scratch.allowed[chosen]
-        } else {
-            action
-        };
         Ok((action, kind))
     }
 
