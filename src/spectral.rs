@@ -142,35 +142,46 @@ pub fn dense_radius(n: usize, a: &[f64], shift: f64) -> Result<f64> {
 }
 
 fn real_eigenvalues(a: faer::MatRef<'_, f64>) -> Result<Vec<c64>> {
+    Ok(real_evd(a, false, "dense eigenvalues (faer)")?.0)
+}
+
+/// Eigenvalues of a real matrix through faer (sequential), with the right eigenvectors
+/// if `vectors`; `what` names the computation in a convergence error.
+fn real_evd(
+    a: faer::MatRef<'_, f64>,
+    vectors: bool,
+    what: &'static str,
+) -> Result<(Vec<c64>, faer::Mat<f64>)> {
     use faer::dyn_stack::{MemBuffer, MemStack};
     use faer::linalg::evd::{self, ComputeEigenvectors};
     let n = a.nrows();
     let mut re = faer::diag::Diag::<f64>::zeros(n);
     let mut im = faer::diag::Diag::<f64>::zeros(n);
+    let mut u = faer::Mat::<f64>::zeros(if vectors { n } else { 0 }, if vectors { n } else { 0 });
+    let right = if vectors {
+        ComputeEigenvectors::Yes
+    } else {
+        ComputeEigenvectors::No
+    };
     let par = faer::Par::Seq;
-    let scratch = evd::evd_scratch::<f64>(
-        n,
-        ComputeEigenvectors::No,
-        ComputeEigenvectors::No,
-        par,
-        Default::default(),
-    );
+    let scratch =
+        evd::evd_scratch::<f64>(n, ComputeEigenvectors::No, right, par, Default::default());
     evd::evd_real(
         a,
         re.as_mut(),
         im.as_mut(),
         None,
-        None,
+        vectors.then_some(u.as_mut()),
         par,
         MemStack::new(&mut MemBuffer::new(scratch)),
         Default::default(),
     )
     .map_err(|_| Error::NoConvergence {
-        what: "dense eigenvalues (faer)",
+        what,
         iterations: 0,
         residual: f64::NAN,
     })?;
-    Ok((0..n).map(|i| c64::new(re[i], im[i])).collect())
+    Ok(((0..n).map(|i| c64::new(re[i], im[i])).collect(), u))
 }
 
 /// Eigenvalues of a small dense real matrix, with right eigenvectors in faer's real
@@ -181,39 +192,8 @@ struct RitzPairs {
 }
 
 fn real_eigen(h: faer::MatRef<'_, f64>) -> Result<RitzPairs> {
-    use faer::dyn_stack::{MemBuffer, MemStack};
-    use faer::linalg::evd::{self, ComputeEigenvectors};
-    let m = h.nrows();
-    let mut re = faer::diag::Diag::<f64>::zeros(m);
-    let mut im = faer::diag::Diag::<f64>::zeros(m);
-    let mut u = faer::Mat::<f64>::zeros(m, m);
-    let par = faer::Par::Seq;
-    let scratch = evd::evd_scratch::<f64>(
-        m,
-        ComputeEigenvectors::No,
-        ComputeEigenvectors::Yes,
-        par,
-        Default::default(),
-    );
-    evd::evd_real(
-        h,
-        re.as_mut(),
-        im.as_mut(),
-        None,
-        Some(u.as_mut()),
-        par,
-        MemStack::new(&mut MemBuffer::new(scratch)),
-        Default::default(),
-    )
-    .map_err(|_| Error::NoConvergence {
-        what: "Ritz values (faer)",
-        iterations: 0,
-        residual: f64::NAN,
-    })?;
-    Ok(RitzPairs {
-        values: (0..m).map(|i| c64::new(re[i], im[i])).collect(),
-        vectors: u,
-    })
+    let (values, vectors) = real_evd(h, true, "Ritz values (faer)")?;
+    Ok(RitzPairs { values, vectors })
 }
 
 impl RitzPairs {

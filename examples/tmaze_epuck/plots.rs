@@ -308,16 +308,9 @@ pub fn fig6_pca(path: &Path, condition: Condition, trace: &StateTrace) -> PlotRe
             .y_labels(3)
             .x_labels(if k == 3 { 6 } else { 0 })
             .draw()?;
-        for (e, &start) in trace.episode_starts.iter().enumerate() {
-            let end = trace
-                .episode_starts
-                .get(e + 1)
-                .copied()
-                .unwrap_or(pcs.len());
-            if start >= end {
-                continue;
-            }
-            let colour = cue_colour(trace.cues[start]);
+        for (rows, cue) in episodes(trace) {
+            let (start, end) = (rows.start, rows.end);
+            let colour = cue_colour(cue);
             if k < 3 {
                 chart.draw_series(LineSeries::new(
                     (start..end).map(|i| (i as f64, pcs[i][k])),
@@ -361,21 +354,29 @@ pub fn fig6_pca(path: &Path, condition: Condition, trace: &StateTrace) -> PlotRe
         p.into_matrix()
     });
     chart.configure_axes().draw()?;
-    for (e, &start) in trace.episode_starts.iter().enumerate() {
-        let end = trace
-            .episode_starts
-            .get(e + 1)
-            .copied()
-            .unwrap_or(pcs.len());
-        if start >= end {
-            continue;
-        }
-        let colour = cue_colour(trace.cues[start]);
+    for (rows, cue) in episodes(trace) {
         chart.draw_series(LineSeries::new(
-            (start..end).map(|i| (pcs[i][0], pcs[i][1], pcs[i][2])),
-            colour.stroke_width(2),
+            rows.map(|i| (pcs[i][0], pcs[i][1], pcs[i][2])),
+            cue_colour(cue).stroke_width(2),
         ))?;
     }
     root.present()?;
     Ok(())
+}
+
+/// The rows of each non-empty episode in a state trace, with its cue.
+fn episodes(trace: &StateTrace) -> impl Iterator<Item = (std::ops::Range<usize>, Side)> + '_ {
+    let ends = trace
+        .episode_starts
+        .iter()
+        .skip(1)
+        .copied()
+        .chain(std::iter::once(trace.cues.len()));
+    trace
+        .episode_starts
+        .iter()
+        .copied()
+        .zip(ends)
+        .filter(|(start, end)| start < end)
+        .map(|(start, end)| (start..end, trace.cues[start]))
 }
