@@ -62,11 +62,28 @@ fn paper_agent(epsilon: f64, retrain_every: u64, eviction: WindowEviction) -> (F
 fn decision(c: &mut Criterion) {
     let mut group = c.benchmark_group("decision");
     // A fitted readout so that greedy scoring is real work; no automatic refits after.
+    // Decisions are timed in blocks of at most 1 500 (the paper's retrain interval) with
+    // an untimed refit in between, so the sample window stays bounded as in a real run
+    // (otherwise its storage would grow without end and the bench would time page faults).
     let (mut agent, mut env) = paper_agent(0.0, u64::MAX, WindowEviction::Batch);
     agent.run(&mut env, 3_000, &mut ()).unwrap();
     let _ = agent.refit(&mut ()).unwrap();
     group.bench_function("greedy_3_actions/n400", |b| {
-        b.iter(|| black_box(agent.step(&mut env, &mut ()).unwrap()))
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            let mut left = iters;
+            while left > 0 {
+                let block = left.min(1_500);
+                let started = Instant::now();
+                for _ in 0..block {
+                    let _ = black_box(agent.step(&mut env, &mut ()).unwrap());
+                }
+                total += started.elapsed();
+                left -= block;
+                let _ = agent.refit(&mut ()).unwrap();
+            }
+            total
+        })
     });
     let reservoir = agent.reservoir().clone();
     let mut state = reservoir.zero_state();

@@ -67,6 +67,7 @@ pub mod init;
 pub mod metrics;
 pub mod readout;
 pub mod reservoir;
+mod simd;
 pub mod spectral;
 
 pub use env::{ActionMask, Environment, Status, Step};

@@ -1614,27 +1614,8 @@ impl Readout {
         debug_assert_eq!(x.len(), self.n_features, "state length");
         let n = self.n_features;
         let w = &self.weights[output * n..(output + 1) * n];
-        dot(w, x) + self.intercept[output]
+        crate::simd::dot(w, x) + self.intercept[output]
     }
-}
-
-/// Dot product with 8 independent accumulators (fixed-size chunks, so no bounds checks
-/// in the loop and it vectorizes).
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let len = a.len().min(b.len());
-    let (a, b) = (&a[..len], &b[..len]);
-    let mut acc = [0.0f64; 8];
-    let (a8, a_rest) = a.as_chunks::<8>();
-    let (b8, b_rest) = b.as_chunks::<8>();
-    for (ca, cb) in a8.iter().zip(b8) {
-        for k in 0..8 {
-            acc[k] += ca[k] * cb[k];
-        }
-    }
-    let tail: f64 = a_rest.iter().zip(b_rest).map(|(x, y)| x * y).sum();
-    let s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-    s + tail
 }
 
 #[cfg(test)]
@@ -1658,16 +1639,6 @@ mod tests {
             c.fold(0, &[*v], -1.0);
         }
         assert_eq!(c.value(0), 0.0);
-    }
-
-    #[test]
-    fn dot_matches_naive_for_all_lengths() {
-        for n in 0..20 {
-            let a: Vec<f64> = (0..n).map(|i| i as f64 * 0.5).collect();
-            let b: Vec<f64> = (0..n).map(|i| 1.0 - i as f64).collect();
-            let naive: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
-            assert!((dot(&a, &b) - naive).abs() < 1e-12);
-        }
     }
 
     #[test]

@@ -144,6 +144,32 @@ fn environment_errors_propagate_and_abandon_only_the_episode() {
 }
 
 #[test]
+fn a_non_finite_observation_is_a_typed_error_and_abandons_only_the_episode() {
+    let mut env = FixedLength::new(50);
+    env.nan_at = Some(4);
+    let mut agent = FittedQ::new(small_config(3), &env).unwrap();
+    let err = agent.run(&mut env, 100, &mut ()).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            Error::NotFinite {
+                what: "observation",
+                index: 0
+            }
+        ),
+        "{err:?}"
+    );
+    assert_eq!(agent.decisions(), 4, "the NaN arrives after decision 4");
+    assert!(
+        agent.state().as_slice().iter().all(|&x| x == 0.0),
+        "state reset"
+    );
+    let s = agent.run(&mut env, 60, &mut ()).unwrap();
+    assert_eq!((s.decisions, s.episodes), (60, 1));
+    assert!(agent.state().as_slice().iter().all(|x| x.is_finite()));
+}
+
+#[test]
 fn a_failed_refit_keeps_the_decision_and_the_episode() {
     // Plain least squares with Cholesky only: 10 samples for 41 unknowns is singular.
     let cholesky_only = FittedQConfig {

@@ -106,13 +106,17 @@ impl<'a> Policy<'a> {
         for (row, &a) in scratch.alternatives.chunks_exact_mut(width).zip(candidates) {
             self.actions.write(a, row);
         }
-        self.reservoir.candidates(
+        // Only the observation can be non-finite: the state is ours (finite inputs keep it
+        // finite) and the action values come from a validated encoding.
+        let observation_dim = scratch.input.len() - width;
+        crate::error::check_finite("observation", &scratch.input[..observation_dim])?;
+        self.reservoir.candidates_unchecked(
             state,
             &scratch.input,
             &scratch.varied,
             &scratch.alternatives,
             &mut scratch.candidates,
-        )?;
+        );
         let (chosen, action) = if greedy {
             let best = self.best_candidate(rng, scratch);
             (best, scratch.allowed[best])

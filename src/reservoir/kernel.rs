@@ -4,11 +4,14 @@
 //! Numerics: the product reads an f32 copy of the state and sums in f32 (W's values are
 //! stored as f32, or exactly as ±s for single-magnitude W); everything else — inputs,
 //! bias, activation, leak and the state itself — is f64. Every loop has a fixed summation
-//! order and uses no FMA, so the SIMD versions (picked at run time) give the same bits as
-//! the portable code, on every platform.
+//! order, and the element-wise f64 loops fuse multiply–adds only through `f64::mul_add`,
+//! which is correctly rounded on every platform. So the SIMD versions (picked at run time,
+//! with hardware FMA) give the same bits as the portable code, everywhere; only speed
+//! differs (without hardware FMA, `mul_add` is a slower software routine).
 
 use super::{Activation, WeightStorage};
 use crate::init::Csr;
+use crate::simd::simd_dispatch;
 
 /// How the recurrent weights are laid out for the product `W x`.
 ///
@@ -22,8 +25,10 @@ pub enum WeightLayout {
     /// W = 0 (spectral radius 0): no product at all.
     Zero,
     /// All non-zeros share one magnitude s (the paper's ±1 before rescaling):
-    /// `W x = s · (Σ_{P} x − Σ_{N} x)`, with u16 indices into the table `[x, −x]`.
-    /// Used for n ≤ 32 768. O(nnz) loads, no multiplications.
+    /// `W x = s · (Σ_{P} x − Σ_{N} x)`, with u16 indices into the table `[x, −x, 0]`.
+    /// Rows are processed sixteen at a time (sorted by length, padded with the index of
+    /// the 0), one running sum per row, so no per-row reduction or remainder loop.
+    /// Used for n ≤ 32 767. O(nnz) loads, no multiplications.
     SignedSparse,
     /// Compressed sparse rows, f32 values, u32 columns. O(nnz).
     Sparse,
@@ -43,8 +48,7 @@ pub(crate) enum Kernel {
     Zero,
     Signed {
         scale: f64,
-        row_ptr: Vec<usize>,
-        idx: Vec<u16>,
+        slices: SignedSlices,
     },
     Sparse {
         row_ptr: Vec<usize>,
@@ -83,25 +87,10 @@ impl Kernel {
             return Self::Dense { n, val };
         }
         match magnitude {
-            Some(scale) if 2 * n <= 1 << 16 => {
-                let idx = w
-                    .col_idx
-                    .iter()
-                    .zip(&w.values)
-                    .map(|(&c, &v)| {
-                        if v > 0.0 {
-                            c as u16
-                        } else {
-                            (c as usize + n) as u16
-                        }
-                    })
-                    .collect();
-                Self::Signed {
-                    scale,
-                    row_ptr: w.row_ptr.clone(),
-                    idx,
-                }
-            }
+            Some(scale) if 2 * n < 1 << 16 => Self::Signed {
+                scale,
+                slices: SignedSlices::new(w),
+            },
             _ => Self::Sparse {
                 row_ptr: w.row_ptr.clone(),
                 col: w.col_idx.clone(),
@@ -124,22 +113,16 @@ impl Kernel {
         let n = x.len();
         match self {
             Self::Zero => out.fill(0.0),
-            Self::Signed {
-                scale,
-                row_ptr,
-                idx,
-            } => {
-                table.resize(2 * n, 0.0);
-                let (pos, neg) = table.split_at_mut(n);
+            Self::Signed { scale, slices } => {
+                table.resize(2 * n + 1, 0.0);
+                let (pos, rest) = table.split_at_mut(n);
+                let (neg, zero) = rest.split_at_mut(n);
                 for ((p, m), &v) in pos.iter_mut().zip(neg.iter_mut()).zip(x) {
                     *p = v as f32;
                     *m = -(v as f32);
                 }
-                for (r, o) in out.iter_mut().enumerate() {
-                    let row = &idx[row_ptr[r]..row_ptr[r + 1]];
-                    // SAFETY: Kernel::new builds every index < 2n = table.len().
-                    *o = scale * f64::from(unsafe { gather_sum(row, table) });
-                }
+                zero[0] = 0.0;
+                slices.product(*scale, table, out);
             }
             Self::Sparse { row_ptr, col, val } => {
                 fill_f32(table, x);
@@ -168,27 +151,117 @@ pub(crate) fn single_magnitude(values: &[f64]) -> Option<f64> {
     (s > 0.0 && values.iter().all(|v| v.abs() == s)).then_some(s)
 }
 
-/// `Σ table[idx[k]]`, eight independent f32 accumulators, fixed order.
+/// Rows per slice of [`SignedSlices`].
+const SLICE_ROWS: usize = 16;
+
+/// `acc + table[i]` in f32.
+///
+/// On x86_64 one `addss` with a memory operand: written plainly, LLVM packs the sixteen
+/// running sums of a slice into vectors and assembles each vector from scalar loads,
+/// which measured 40 % slower than sixteen scalar adds. Same IEEE operation, same bits.
 ///
 /// # Safety
-/// Every index must be `< table.len()`.
-#[inline]
-unsafe fn gather_sum(idx: &[u16], table: &[f32]) -> f32 {
-    debug_assert!(idx.iter().all(|&i| (i as usize) < table.len()));
-    let mut acc = [0.0f32; 8];
-    let mut chunks = idx.chunks_exact(8);
-    for c in &mut chunks {
-        for l in 0..8 {
-            // SAFETY: caller guarantees the index is in bounds.
-            acc[l] += unsafe { *table.get_unchecked(c[l] as usize) };
+/// `i < table.len()`.
+#[inline(always)]
+unsafe fn add_entry(acc: f32, table: &[f32], i: usize) -> f32 {
+    debug_assert!(i < table.len());
+    #[cfg(target_arch = "x86_64")]
+    {
+        let mut acc = acc;
+        // SAFETY: the caller guarantees i < table.len(); the asm only reads that element.
+        unsafe {
+            std::arch::asm!(
+                "addss {acc}, dword ptr [{table} + {i} * 4]",
+                acc = inout(xmm_reg) acc,
+                table = in(reg) table.as_ptr(),
+                i = in(reg) i,
+                options(pure, readonly, nostack, preserves_flags),
+            );
+        }
+        acc
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        // SAFETY: the caller guarantees i < table.len().
+        acc + unsafe { *table.get_unchecked(i) }
+    }
+}
+
+/// A single-magnitude W in sliced-ELLPACK order (SELL-16): rows sorted by decreasing
+/// length, cut into slices of 16; slice `s` stores, for k = 0, 1, … up to its longest row,
+/// the k-th table index of each of its 16 rows, padded with the index of the table's 0.
+/// Two u16 indices share a u32 (one load for two lookups). Each row is still summed
+/// serially in its CSR order, so the result does not depend on the platform.
+#[derive(Debug, Clone)]
+pub(crate) struct SignedSlices {
+    /// Original row of each sorted position.
+    rows: Vec<u32>,
+    /// Start of each slice in `pairs`, plus the end.
+    slice_ptr: Vec<usize>,
+    /// Index pairs `lo | hi << 16` for lanes (2q, 2q + 1), SLICE_ROWS / 2 per k.
+    pairs: Vec<u32>,
+}
+
+impl SignedSlices {
+    /// Lays out W: index c for a positive entry in column c, n + c for a negative one, 2n
+    /// for padding (the table is `[x, −x, 0]`). Needs 2n < 2¹⁶.
+    fn new(w: &Csr) -> Self {
+        let n = w.rows;
+        let pad = 2 * n as u32;
+        let row_len = |r: usize| w.row_ptr[r + 1] - w.row_ptr[r];
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by_key(|&r| std::cmp::Reverse(row_len(r)));
+        let mut slice_ptr = vec![0];
+        let mut pairs = Vec::with_capacity(w.nnz() / 2 + n);
+        for slice in order.chunks(SLICE_ROWS) {
+            let longest = slice.iter().map(|&r| row_len(r)).max().unwrap_or(0);
+            let index = |lane: usize, k: usize| match slice.get(lane) {
+                Some(&r) if k < row_len(r) => {
+                    let e = w.row_ptr[r] + k;
+                    let c = w.col_idx[e];
+                    if w.values[e] > 0.0 { c } else { c + n as u32 }
+                }
+                _ => pad,
+            };
+            for k in 0..longest {
+                for q in 0..SLICE_ROWS / 2 {
+                    pairs.push(index(2 * q, k) | index(2 * q + 1, k) << 16);
+                }
+            }
+            slice_ptr.push(pairs.len());
+        }
+        let rows = order.iter().map(|&r| r as u32).collect();
+        Self {
+            rows,
+            slice_ptr,
+            pairs,
         }
     }
-    let mut tail = 0.0f32;
-    for &i in chunks.remainder() {
-        // SAFETY: as above.
-        tail += unsafe { *table.get_unchecked(i as usize) };
+
+    /// `out = scale · Σ table[indices]` for every row; `table` is `[x, −x, 0]`.
+    fn product(&self, scale: f64, table: &[f32], out: &mut [f64]) {
+        let limit = 2 * out.len();
+        assert!(table.len() > limit, "table holds [x, -x, 0]");
+        for (s, rows) in self.rows.chunks(SLICE_ROWS).enumerate() {
+            let block = &self.pairs[self.slice_ptr[s]..self.slice_ptr[s + 1]];
+            let mut acc = [0.0f32; SLICE_ROWS];
+            for k in block.chunks_exact(SLICE_ROWS / 2) {
+                for q in 0..SLICE_ROWS / 2 {
+                    let (lo, hi) = ((k[q] & 0xffff) as usize, (k[q] >> 16) as usize);
+                    debug_assert!(lo <= limit && hi <= limit);
+                    // SAFETY: SignedSlices::new builds every index ≤ 2n < table.len()
+                    // (asserted above).
+                    unsafe {
+                        acc[2 * q] = add_entry(acc[2 * q], table, lo);
+                        acc[2 * q + 1] = add_entry(acc[2 * q + 1], table, hi);
+                    }
+                }
+            }
+            for (&r, &a) in rows.iter().zip(&acc) {
+                out[r as usize] = scale * f64::from(a);
+            }
+        }
     }
-    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
 }
 
 /// `Σ val[k] · table[col[k]]`, four f32 accumulators, fixed order.
@@ -215,28 +288,9 @@ unsafe fn gather_dot(col: &[u32], val: &[f32], table: &[f32]) -> f32 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// Picks the widest available instruction set for an element-wise or dense loop, whose
-/// body is the same `#[inline(always)]` function in every version.
-macro_rules! dispatch {
-    ($portable:ident, $avx2:ident, $avx512:ident, ($($arg:expr),*)) => {{
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU supports AVX-512F (checked just above).
-                return unsafe { $avx512($($arg),*) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2 (checked just above).
-                return unsafe { $avx2($($arg),*) };
-            }
-        }
-        $portable($($arg),*)
-    }};
-}
-
-/// `out = W x` for a dense row-major f32 W: 16 f32 lanes per row, summed in a fixed order.
-fn dense_product(w: &[f32], n: usize, x: &[f32], out: &mut [f64]) {
-    dispatch!(dense_portable, dense_avx2, dense_avx512, (w, n, x, out))
+simd_dispatch! {
+    /// `out = W x` for a dense row-major f32 W: 16 f32 lanes per row, summed in a fixed order.
+    fn dense_product(w: &[f32], n: usize, x: &[f32], out: &mut [f64]) => dense_portable;
 }
 
 #[inline(always)]
@@ -267,157 +321,199 @@ fn reduce16(a: &[f32; 16]) -> f32 {
     ((h[0] + h[4]) + (h[2] + h[6])) + ((h[1] + h[5]) + (h[3] + h[7]))
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn dense_avx2(w: &[f32], n: usize, x: &[f32], out: &mut [f64]) {
-    dense_portable(w, n, x, out)
+simd_dispatch! {
+    /// `pre ← pre + b + Σ_{c ∉ skip, u_c ≠ 0} u_c · W_in[:, c]`, summed in that order (bias
+    /// first, then the columns by index), eight rows at a time so the partial sums stay in
+    /// registers. `columns` is W_in column-major (n per column).
+    pub(crate) fn add_bias_and_inputs(
+        pre: &mut [f64],
+        bias: &[f64],
+        columns: &[f64],
+        input: &[f64],
+        skip: &[usize],
+    ) => affine_portable;
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn dense_avx512(w: &[f32], n: usize, x: &[f32], out: &mut [f64]) {
-    dense_portable(w, n, x, out)
+#[inline(always)]
+fn affine_portable(pre: &mut [f64], bias: &[f64], columns: &[f64], input: &[f64], skip: &[usize]) {
+    // Up to GROUP active columns per pass over `pre`, so the pass needs no allocation.
+    const GROUP: usize = 8;
+    let n = pre.len();
+    let mut group: [(&[f64], f64); GROUP] = [(&[], 0.0); GROUP];
+    let (mut len, mut bias) = (0, Some(bias));
+    for (c, &u) in input.iter().enumerate() {
+        if u != 0.0 && !skip.contains(&c) {
+            group[len] = (&columns[c * n..(c + 1) * n], u);
+            len += 1;
+            if len == GROUP {
+                add_columns(pre, bias.take(), &group[..len]);
+                len = 0;
+            }
+        }
+    }
+    if len > 0 || bias.is_some() {
+        add_columns(pre, bias, &group[..len]);
+    }
 }
 
-/// Applies the activation in place.
-pub(crate) fn activate(values: &mut [f64], activation: Activation) {
+/// `pre ← (pre + bias) + Σ_j u_j · column_j`, eight rows at a time in registers (the last
+/// n mod 8 rows one by one, with the same operations).
+#[inline(always)]
+fn add_columns(pre: &mut [f64], bias: Option<&[f64]>, group: &[(&[f64], f64)]) {
+    const LANES: usize = 8;
+    let full = pre.len() / LANES * LANES;
+    let (head, tail) = pre.split_at_mut(full);
+    for (k, rows) in head.as_chunks_mut::<LANES>().0.iter_mut().enumerate() {
+        let start = k * LANES;
+        let mut acc = *rows;
+        if let Some(b) = bias {
+            let b: &[f64; LANES] = b[start..start + LANES].try_into().unwrap();
+            for l in 0..LANES {
+                acc[l] += b[l];
+            }
+        }
+        for &(column, u) in group {
+            let c: &[f64; LANES] = column[start..start + LANES].try_into().unwrap();
+            for l in 0..LANES {
+                acc[l] = c[l].mul_add(u, acc[l]);
+            }
+        }
+        *rows = acc;
+    }
+    for (i, p) in tail.iter_mut().enumerate() {
+        let row = full + i;
+        let mut a = *p;
+        if let Some(b) = bias {
+            a += b[row];
+        }
+        for &(column, u) in group {
+            a = column[row].mul_add(u, a);
+        }
+        *p = a;
+    }
+}
+
+/// `x ← (1 − α) x + α f(pre)`: the activation and the leak of a step in one pass.
+pub(crate) fn activate_leak_in_place(
+    x: &mut [f64],
+    pre: &[f64],
+    alpha: f64,
+    activation: Activation,
+) {
     match activation {
-        Activation::Tanh => tanh_slice(values),
-        Activation::TanhExact => values.iter_mut().for_each(|v| *v = v.tanh()),
-        Activation::Identity => {}
+        Activation::Tanh => tanh_leak(x, pre, alpha),
+        Activation::TanhExact => leak_activated(x, pre, alpha, f64::tanh),
+        Activation::Identity => leak_activated(x, pre, alpha, |v| v),
     }
-}
-
-/// `out = (1 − α) x + α a`, element-wise (the leak of eq. (5)).
-pub(crate) fn leak(x: &[f64], activated: &[f64], alpha: f64, out: &mut [f64]) {
-    dispatch!(
-        leak_portable,
-        leak_avx2,
-        leak_avx512,
-        (x, activated, alpha, out)
-    )
 }
 
 #[inline(always)]
-fn leak_portable(x: &[f64], activated: &[f64], alpha: f64, out: &mut [f64]) {
+fn leak_activated(x: &mut [f64], pre: &[f64], alpha: f64, f: impl Fn(f64) -> f64) {
     let keep = 1.0 - alpha;
-    for ((o, &xi), &ai) in out.iter_mut().zip(x).zip(activated) {
-        *o = keep * xi + alpha * ai;
+    for (xi, &p) in x.iter_mut().zip(pre) {
+        *xi = alpha.mul_add(f(p), keep * *xi);
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn leak_avx2(x: &[f64], activated: &[f64], alpha: f64, out: &mut [f64]) {
-    leak_portable(x, activated, alpha, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn leak_avx512(x: &[f64], activated: &[f64], alpha: f64, out: &mut [f64]) {
-    leak_portable(x, activated, alpha, out)
-}
-
-/// `x = (1 − α) x + α a` in place.
-pub(crate) fn leak_in_place(x: &mut [f64], activated: &[f64], alpha: f64) {
-    dispatch!(
-        leak_in_place_portable,
-        leak_in_place_avx2,
-        leak_in_place_avx512,
-        (x, activated, alpha)
-    )
 }
 
 #[inline(always)]
-fn leak_in_place_portable(x: &mut [f64], activated: &[f64], alpha: f64) {
-    let keep = 1.0 - alpha;
-    for (xi, &ai) in x.iter_mut().zip(activated) {
-        *xi = keep * *xi + alpha * ai;
+fn tanh_leak_portable(x: &mut [f64], pre: &[f64], alpha: f64) {
+    leak_activated(x, pre, alpha, fast_tanh)
+}
+
+simd_dispatch! {
+    fn tanh_leak(x: &mut [f64], pre: &[f64], alpha: f64) => tanh_leak_portable;
+}
+
+/// `out ← (1 − α) x + α f(shared + u · column)`: one candidate whose single varied input
+/// has value `u`, in one pass (the same bits as adding the column, activating and leaking).
+pub(crate) fn candidate_with_column(
+    x: &[f64],
+    shared: &[f64],
+    column: &[f64],
+    u: f64,
+    alpha: f64,
+    activation: Activation,
+    out: &mut [f64],
+) {
+    match activation {
+        Activation::Tanh => tanh_candidate(x, shared, column, u, alpha, out),
+        Activation::TanhExact => candidate_activated(x, shared, column, u, alpha, out, f64::tanh),
+        Activation::Identity => candidate_activated(x, shared, column, u, alpha, out, |v| v),
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn leak_in_place_avx2(x: &mut [f64], activated: &[f64], alpha: f64) {
-    leak_in_place_portable(x, activated, alpha)
+#[inline(always)]
+fn candidate_activated(
+    x: &[f64],
+    shared: &[f64],
+    column: &[f64],
+    u: f64,
+    alpha: f64,
+    out: &mut [f64],
+    f: impl Fn(f64) -> f64,
+) {
+    let keep = 1.0 - alpha;
+    for (((o, &xi), &s), &w) in out.iter_mut().zip(x).zip(shared).zip(column) {
+        *o = alpha.mul_add(f(w.mul_add(u, s)), keep * xi);
+    }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn leak_in_place_avx512(x: &mut [f64], activated: &[f64], alpha: f64) {
-    leak_in_place_portable(x, activated, alpha)
+#[inline(always)]
+fn tanh_candidate_portable(
+    x: &[f64],
+    shared: &[f64],
+    column: &[f64],
+    u: f64,
+    alpha: f64,
+    out: &mut [f64],
+) {
+    candidate_activated(x, shared, column, u, alpha, out, fast_tanh)
 }
 
-/// `y += a · x` (an input column times its input value), element-wise, no FMA.
-pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
-    dispatch!(axpy_portable, axpy_avx2, axpy_avx512, (y, a, x))
+simd_dispatch! {
+    fn tanh_candidate(
+        x: &[f64],
+        shared: &[f64],
+        column: &[f64],
+        u: f64,
+        alpha: f64,
+        out: &mut [f64],
+    ) => tanh_candidate_portable;
+}
+
+simd_dispatch! {
+    /// `y += a · x` (an input column times its input value), element-wise, fused.
+    pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) => axpy_portable;
 }
 
 #[inline(always)]
 fn axpy_portable(y: &mut [f64], a: f64, x: &[f64]) {
     for (yi, &xi) in y.iter_mut().zip(x) {
-        *yi += xi * a;
+        *yi = xi.mul_add(a, *yi);
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn axpy_avx2(y: &mut [f64], a: f64, x: &[f64]) {
-    axpy_portable(y, a, x)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn axpy_avx512(y: &mut [f64], a: f64, x: &[f64]) {
-    axpy_portable(y, a, x)
-}
-
-/// [`fast_tanh`] over a slice, vectorized with the widest instruction set available.
-pub(crate) fn tanh_slice(values: &mut [f64]) {
-    dispatch!(tanh_portable, tanh_avx2, tanh_avx512, (values))
-}
-
-#[inline(always)]
-fn tanh_portable(values: &mut [f64]) {
-    for v in values {
-        *v = fast_tanh(*v);
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn tanh_avx2(values: &mut [f64]) {
-    tanh_portable(values)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq")]
-unsafe fn tanh_avx512(values: &mut [f64]) {
-    tanh_portable(values)
 }
 
 /// Maximum absolute error of [`fast_tanh`] against `f64::tanh`, measured over a dense grid
 /// of [−25, 25] (and asserted by a test).
-pub const FAST_TANH_MAX_ABS_ERROR: f64 = 4.5e-16;
+pub const FAST_TANH_MAX_ABS_ERROR: f64 = 3.4e-16;
 
 /// Maximum error of [`fast_tanh`] relative to |tanh x|, measured as above.
-pub const FAST_TANH_MAX_REL_ERROR: f64 = 1.2e-15;
+pub const FAST_TANH_MAX_REL_ERROR: f64 = 5.0e-16;
 
-/// Below this |x|, [`fast_tanh`] uses its Taylor polynomial.
-const TANH_SMALL: f64 = 0.125;
 /// tanh(x) rounds to ±1 in f64 from |x| ≈ 19.06: clamping there changes nothing.
 const TANH_CLAMP: f64 = 20.0;
 
 /// A branch-free, vectorizable `tanh` in pure Rust (what [`Activation::Tanh`] uses).
 ///
-/// For |x| < 0.125 an odd Taylor polynomial of degree 17; above,
-/// `(1 − e^{−2|x|}) / (1 + e^{−2|x|})` with `exp` by Cody–Waite reduction and a degree-13
-/// polynomial, and |x| clamped at 20. Both branches are computed and one is selected, so a
-/// loop over it vectorizes. No FMA, so every platform gives the same bits.
+/// `tanh |x| = −m / (2 + m)` with `m = e^{−2|x|} − 1`, exact algebra that keeps full
+/// relative accuracy near 0 (no cancellation, no small-argument branch); `m` by Cody–Waite
+/// reduction `−2|x| = k ln 2 + r`, |r| ≤ ln2/2, `e^r − 1` by its Taylor polynomial through
+/// r¹³, and `m = 2^k (e^r − 1) + (2^k − 1)`. |x| is clamped at 20. Multiply–adds are fused
+/// with `f64::mul_add` (correctly rounded everywhere), so every platform gives the same bits.
 ///
 /// Error against `f64::tanh`: at most [`FAST_TANH_MAX_ABS_ERROR`] absolute and
-/// [`FAST_TANH_MAX_REL_ERROR`] relative (≈ 5 ulp), tested over a dense grid of [−25, 25].
-/// NaN gives NaN; ±∞ give ±1; −0 gives −0.
+/// [`FAST_TANH_MAX_REL_ERROR`] relative (≈ 2 ulp), tested over a dense grid of [−25, 25].
+/// NaN gives NaN; ±∞ give ±1; −0 gives −0; subnormals keep their value.
 ///
 /// ```
 /// use resq::reservoir::{fast_tanh, FAST_TANH_MAX_ABS_ERROR};
@@ -429,71 +525,45 @@ pub fn fast_tanh(x: f64) -> f64 {
     let a = x.abs();
     // Written so that NaN stays NaN (a comparison with NaN is false).
     let a = if a > TANH_CLAMP { TANH_CLAMP } else { a };
-    let t = exp_negative(-2.0 * a);
-    let large = (1.0 - t) / (1.0 + t);
-    let small = tanh_taylor(a);
-    let r = if a < TANH_SMALL { small } else { large };
-    r.copysign(x)
+    let m = exp_m1_negative(-2.0 * a);
+    (-m / (2.0 + m)).copysign(x)
 }
 
-/// Odd Taylor series of tanh through x¹⁷ (|x| < 0.125: next term < 3e-18 relative).
+/// `e^y − 1` for y in [−40, 0], to a few ulp relative (also as y → 0).
 #[inline(always)]
-fn tanh_taylor(x: f64) -> f64 {
-    const C: [f64; 8] = [
-        -1.0 / 3.0,
-        2.0 / 15.0,
-        -17.0 / 315.0,
-        62.0 / 2835.0,
-        -1382.0 / 155_925.0,
-        21_844.0 / 6_081_075.0,
-        -929_569.0 / 638_512_875.0,
-        6_404_582.0 / 10_854_718_875.0,
-    ];
-    let x2 = x * x;
-    let mut p = C[7];
-    for c in C[..7].iter().rev() {
-        p = p * x2 + c;
-    }
-    x + x * x2 * p
-}
-
-/// `e^y` for y in [−40, 0]: y = k ln 2 + r, |r| ≤ ln2/2, e^r by Taylor degree 13, 2^k by
-/// building the exponent bits.
-#[inline(always)]
-fn exp_negative(y: f64) -> f64 {
+fn exp_m1_negative(y: f64) -> f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
     // fdlibm's split of ln 2: k · LN2_HI is exact for |k| < 2^11.
     const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
     const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
     // Adding 1.5·2^52 rounds to an integer and leaves it in the low mantissa bits.
     const MAGIC: f64 = 6_755_399_441_055_744.0;
-    let shifted = y * LOG2E + MAGIC;
+    let shifted = y.mul_add(LOG2E, MAGIC);
     let k = shifted - MAGIC;
-    let r = (y - k * LN2_HI) - k * LN2_LO;
-    // 1/j! for j = 13 down to 1.
-    const INV_FACTORIAL: [f64; 13] = [
-        1.0 / 6_227_020_800.0,
-        1.0 / 479_001_600.0,
-        1.0 / 39_916_800.0,
-        1.0 / 3_628_800.0,
-        1.0 / 362_880.0,
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
+    let r = (-k).mul_add(LN2_LO, (-k).mul_add(LN2_HI, y));
+    // e^r − 1 = r + r² Σ_{j=0}^{11} r^j / (j + 2)!  (next term < 2e-17 relative).
+    const INV_FACTORIAL: [f64; 12] = [
         1.0 / 2.0,
-        1.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5_040.0,
+        1.0 / 40_320.0,
+        1.0 / 362_880.0,
+        1.0 / 3_628_800.0,
+        1.0 / 39_916_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 6_227_020_800.0,
     ];
-    let mut p = INV_FACTORIAL[0];
-    for c in &INV_FACTORIAL[1..] {
-        p = p * r + c;
+    let mut p = INV_FACTORIAL[11];
+    for c in INV_FACTORIAL[..11].iter().rev() {
+        p = p.mul_add(r, *c);
     }
-    let e_r = p * r + 1.0;
+    let e_r_m1 = (r * r).mul_add(p, r);
     let k_int = (shifted.to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64);
     let two_k = f64::from_bits(((k_int + 1023) as u64) << 52);
-    e_r * two_k
+    two_k.mul_add(e_r_m1, two_k - 1.0)
 }
 
 #[cfg(test)]
@@ -537,24 +607,40 @@ mod tests {
     #[test]
     fn simd_versions_give_the_portable_bits() {
         let base: Vec<f64> = (0..1001).map(|i| (i as f64 - 500.0) * 0.037).collect();
-        let mut portable = base.clone();
-        tanh_portable(&mut portable);
-        let mut dispatched = base.clone();
-        tanh_slice(&mut dispatched);
-        assert_eq!(portable, dispatched);
-
         let other: Vec<f64> = base.iter().map(|v| v.sin()).collect();
+        let column: Vec<f64> = base.iter().map(|v| v.cos()).collect();
         let (mut a1, mut a2) = (base.clone(), base.clone());
         axpy_portable(&mut a1, 0.37, &other);
         axpy(&mut a2, 0.37, &other);
         assert_eq!(a1, a2);
-        let (mut l1, mut l2) = (vec![0.0; base.len()], vec![0.0; base.len()]);
-        leak_portable(&base, &other, 0.1, &mut l1);
-        leak(&base, &other, 0.1, &mut l2);
+        let (mut l1, mut l2) = (base.clone(), base.clone());
+        tanh_leak_portable(&mut l1, &other, 0.1);
+        activate_leak_in_place(&mut l2, &other, 0.1, Activation::Tanh);
         assert_eq!(l1, l2);
-        leak_in_place(&mut a1, &other, 0.1);
-        leak_in_place_portable(&mut a2, &other, 0.1);
-        assert_eq!(a1, a2);
+        let (mut c1, mut c2) = (vec![0.0; base.len()], vec![0.0; base.len()]);
+        tanh_candidate_portable(&base, &other, &column, -0.7, 0.1, &mut c1);
+        candidate_with_column(&base, &other, &column, -0.7, 0.1, Activation::Tanh, &mut c2);
+        assert_eq!(c1, c2);
+        // The fused candidate equals adding the column, activating, then leaking.
+        let mut pre = other.clone();
+        axpy_portable(&mut pre, -0.7, &column);
+        let mut stepped = base.clone();
+        tanh_leak_portable(&mut stepped, &pre, 0.1);
+        assert_eq!(stepped, c1);
+        let columns: Vec<f64> = (0..3 * base.len())
+            .map(|i| (i as f64 * 0.01).sin())
+            .collect();
+        let input = [0.5, 0.0, -2.0];
+        let (mut p1, mut p2) = (other.clone(), other.clone());
+        affine_portable(&mut p1, &base, &columns, &input, &[2]);
+        add_bias_and_inputs(&mut p2, &base, &columns, &input, &[2]);
+        assert_eq!(p1, p2);
+        let mut by_passes = other.clone();
+        for (p, b) in by_passes.iter_mut().zip(&base) {
+            *p += b;
+        }
+        axpy_portable(&mut by_passes, 0.5, &columns[..base.len()]);
+        assert_eq!(p1, by_passes);
 
         let n = 37;
         let w: Vec<f32> = (0..n * n).map(|i| ((i * 7919) % 13) as f32 - 6.0).collect();

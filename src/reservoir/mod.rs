@@ -602,22 +602,8 @@ impl Reservoir {
         let State { x, pre, table } = state;
         pre.resize(x.len(), 0.0);
         self.kernel.product(x, table, pre);
-        self.add_bias_and_inputs(pre, input, &[]);
-        kernel::activate(pre, self.config.activation);
-        kernel::leak_in_place(x, pre, self.config.leak_rate);
-    }
-
-    /// `pre += b + Σ_c W_in[:, c] u_c` over the input components not in `skip`.
-    fn add_bias_and_inputs(&self, pre: &mut [f64], input: &[f64], skip: &[usize]) {
-        let n = self.units();
-        for (p, b) in pre.iter_mut().zip(&self.bias) {
-            *p += b;
-        }
-        for (c, &u) in input.iter().enumerate() {
-            if u != 0.0 && !skip.contains(&c) {
-                self.add_input_column(pre, c, u, n);
-            }
-        }
+        kernel::add_bias_and_inputs(pre, &self.bias, &self.w_in_columns, input, &[]);
+        kernel::activate_leak_in_place(x, pre, self.config.leak_rate, self.config.activation);
     }
 
     fn add_input_column(&self, pre: &mut [f64], c: usize, u: f64, n: usize) {
@@ -761,21 +747,41 @@ impl Reservoir {
         out.pre.resize(n, 0.0);
         self.kernel
             .product(state.as_slice(), &mut out.table, &mut out.shared);
-        self.add_bias_and_inputs(&mut out.shared, base_input, varied);
+        kernel::add_bias_and_inputs(
+            &mut out.shared,
+            &self.bias,
+            &self.w_in_columns,
+            base_input,
+            varied,
+        );
+        let (alpha, activation) = (self.config.leak_rate, self.config.activation);
         for (i, values) in alternatives.chunks_exact(varied.len()).enumerate() {
-            out.pre.copy_from_slice(&out.shared);
-            for (&c, &u) in varied.iter().zip(values) {
-                if u != 0.0 {
-                    self.add_input_column(&mut out.pre, c, u, n);
+            let target = &mut out.states[i * n..(i + 1) * n];
+            let x = state.as_slice();
+            match (varied, values) {
+                (&[c], &[u]) => {
+                    let column = &self.w_in_columns[c * n..(c + 1) * n];
+                    kernel::candidate_with_column(
+                        x,
+                        &out.shared,
+                        column,
+                        u,
+                        alpha,
+                        activation,
+                        target,
+                    );
+                }
+                _ => {
+                    out.pre.copy_from_slice(&out.shared);
+                    for (&c, &u) in varied.iter().zip(values) {
+                        if u != 0.0 {
+                            self.add_input_column(&mut out.pre, c, u, n);
+                        }
+                    }
+                    target.copy_from_slice(x);
+                    kernel::activate_leak_in_place(target, &out.pre, alpha, activation);
                 }
             }
-            kernel::activate(&mut out.pre, self.config.activation);
-            kernel::leak(
-                state.as_slice(),
-                &out.pre,
-                self.config.leak_rate,
-                &mut out.states[i * n..(i + 1) * n],
-            );
         }
     }
 

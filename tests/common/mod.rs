@@ -102,6 +102,8 @@ pub struct FixedLength {
     pub forced: bool,
     /// Fail with an error at this global step count, once.
     pub fail_at: Option<usize>,
+    /// Report a NaN observation after this global step count, once.
+    pub nan_at: Option<usize>,
     pub steps: usize,
     t: usize,
 }
@@ -112,6 +114,7 @@ impl FixedLength {
             length,
             forced: false,
             fail_at: None,
+            nan_at: None,
             steps: 0,
             t: 0,
         }
@@ -160,6 +163,10 @@ impl Environment for FixedLength {
         self.t += 1;
         obs[0] = self.t as f64 / self.length as f64 + 0.01 * rng.random::<f64>();
         obs[1] = action as f64;
+        if self.nan_at == Some(self.steps) {
+            self.nan_at = None;
+            obs[0] = f64::NAN;
+        }
         let status = if self.t >= self.length {
             Status::Terminated {
                 success: action == 2,

@@ -1,0 +1,97 @@
+//! Run-time choice of instruction set for the crate's element-wise loops, and the dot
+//! product the readout scores candidates with.
+//!
+//! Each loop body is one `#[inline(always)]` function compiled three times: portable,
+//! AVX2 + FMA and AVX-512 + FMA. Multiply–adds are fused only through `f64::mul_add`, which
+//! is correctly rounded everywhere, so all three give the same bits.
+
+/// Defines `fn $name` that runs `$portable` (an `#[inline(always)]` function with the
+/// same signature) compiled for the widest instruction set the CPU has: AVX-512 + FMA,
+/// AVX2 + FMA, or the build's baseline. One body, three compilations, the same bits.
+macro_rules! simd_dispatch {
+    ($(#[$attr:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $portable:ident;) => {
+        $(#[$attr])*
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2,fma")]
+                unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
+                    $portable($($arg),*)
+                }
+                #[target_feature(enable = "avx512f,avx512dq,fma")]
+                unsafe fn avx512($($arg: $ty),*) $(-> $ret)? {
+                    $portable($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("fma") {
+                    if std::arch::is_x86_feature_detected!("avx512f")
+                        && std::arch::is_x86_feature_detected!("avx512dq")
+                    {
+                        // SAFETY: the CPU supports AVX-512F/DQ and FMA (checked just above).
+                        return unsafe { avx512($($arg),*) };
+                    }
+                    if std::arch::is_x86_feature_detected!("avx2") {
+                        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+                        return unsafe { avx2($($arg),*) };
+                    }
+                }
+            }
+            $portable($($arg),*)
+        }
+    };
+}
+pub(crate) use simd_dispatch;
+
+simd_dispatch! {
+    /// `Σ a_i b_i` over the common length: 32 running sums (four 8-lane registers) fused with
+    /// `mul_add`, the remainder in one more, all combined in a fixed order.
+    pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 => dot_portable;
+}
+
+#[inline(always)]
+fn dot_portable(a: &[f64], b: &[f64]) -> f64 {
+    let len = a.len().min(b.len());
+    let (a, b) = (&a[..len], &b[..len]);
+    let mut acc = [[0.0f64; 8]; 4];
+    let (a_chunks, a_rest) = a.as_chunks::<32>();
+    let (b_chunks, b_rest) = b.as_chunks::<32>();
+    for (ca, cb) in a_chunks.iter().zip(b_chunks) {
+        for (v, acc) in acc.iter_mut().enumerate() {
+            for l in 0..8 {
+                acc[l] = ca[8 * v + l].mul_add(cb[8 * v + l], acc[l]);
+            }
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in a_rest.iter().zip(b_rest) {
+        tail = x.mul_add(*y, tail);
+    }
+    combine(&acc) + tail
+}
+
+/// The fixed-order sum of the dot product's running sums. Out of line: inlined, its
+/// cross-lane pattern stops LLVM from keeping the sums in vector registers.
+#[inline(never)]
+fn combine(acc: &[[f64; 8]; 4]) -> f64 {
+    let mut s = [0.0; 8];
+    for l in 0..8 {
+        s[l] = (acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]);
+    }
+    ((s[0] + s[4]) + (s[1] + s[5])) + ((s[2] + s[6]) + (s[3] + s[7]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dot_matches_a_naive_sum_for_all_lengths_and_the_portable_bits() {
+        for n in 0..100 {
+            let a: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+            let b: Vec<f64> = (0..n).map(|i| 1.0 - i as f64 * 0.01).collect();
+            let naive: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+            assert!((dot(&a, &b) - naive).abs() < 1e-12, "n = {n}");
+            assert_eq!(dot(&a, &b).to_bits(), dot_portable(&a, &b).to_bits());
+        }
+        assert_eq!(dot(&[2.0, 3.0], &[4.0, 5.0, 6.0]), 23.0);
+    }
+}
