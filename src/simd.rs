@@ -79,6 +79,18 @@ fn combine(acc: &[[f64; 8]; 4]) -> f64 {
     ((s[0] + s[4]) + (s[1] + s[5])) + ((s[2] + s[6]) + (s[3] + s[7]))
 }
 
+simd_dispatch! {
+    /// `y += a · x`, element-wise, fused.
+    pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) => axpy_portable;
+}
+
+#[inline(always)]
+fn axpy_portable(y: &mut [f64], a: f64, x: &[f64]) {
+    for (yi, &xi) in y.iter_mut().zip(x) {
+        *yi = xi.mul_add(a, *yi);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -93,5 +105,17 @@ mod tests {
             assert_eq!(dot(&a, &b).to_bits(), dot_portable(&a, &b).to_bits());
         }
         assert_eq!(dot(&[2.0, 3.0], &[4.0, 5.0, 6.0]), 23.0);
+    }
+
+    #[test]
+    fn axpy_is_fused_and_gives_the_portable_bits() {
+        let x: Vec<f64> = (0..1001).map(|i| (i as f64 * 0.3).sin()).collect();
+        let (mut a, mut b) = (x.clone(), x.clone());
+        axpy(&mut a, 0.37, &x);
+        axpy_portable(&mut b, 0.37, &x);
+        assert_eq!(a, b);
+        for (yi, xi) in a.iter().zip(&x) {
+            assert_eq!(*yi, xi.mul_add(0.37, *xi));
+        }
     }
 }

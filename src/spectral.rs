@@ -16,6 +16,7 @@
 //! assert!((rho - 2.0).abs() < 1e-10);
 //! ```
 
+use crate::simd::dot;
 use crate::{Error, Result};
 use faer::c64;
 
@@ -23,7 +24,7 @@ use faer::c64;
 ///
 /// | variant | cost | accuracy |
 /// |---|---|---|
-/// | `Auto` (default) | `Exact` for n ≤ [`EXACT_MAX_UNITS`], else `Iterative` with the default options (tolerance [`AUTO_LARGE_TOLERANCE`] above [`AUTO_TIGHT_MAX_UNITS`] units) | as chosen |
+/// | `Auto` (default) | `Exact` for n ≤ [`EXACT_MAX_UNITS`], else `Iterative`: up to [`AUTO_TIGHT_MAX_UNITS`] units with basis [`AUTO_SMALL_BASIS`] (keeping [`AUTO_SMALL_KEPT`]), above with the default options and tolerance [`AUTO_LARGE_TOLERANCE`] | as chosen |
 /// | `Exact` | O(n³) dense eigenvalues (faer, single-threaded) | ≈ machine precision |
 /// | `Iterative` | O(restarts · basis · (nnz + n · basis)) | residual ≤ `tolerance` · ρ |
 ///
@@ -56,6 +57,15 @@ pub const EXACT_MAX_UNITS: usize = 64;
 /// Up to this size [`SpectralMethod::Auto`]'s iterative runs use the default tolerance
 /// (1e-12: ρ within ≈ 1e-13 relative in tests); above it [`AUTO_LARGE_TOLERANCE`].
 pub const AUTO_TIGHT_MAX_UNITS: usize = 1000;
+
+/// [`SpectralMethod::Auto`]'s Krylov basis up to [`AUTO_TIGHT_MAX_UNITS`] units: with cheap
+/// products, the O(basis³) work on the projected matrix dominates there, and a basis of 30
+/// built the paper's n = 400 reservoir ≈ 1.5× faster than the default 60 (measured; at
+/// n ≥ 2000 the default is faster).
+pub const AUTO_SMALL_BASIS: usize = 30;
+
+/// Ritz vectors [`SpectralMethod::Auto`] keeps at a restart with [`AUTO_SMALL_BASIS`].
+pub const AUTO_SMALL_KEPT: usize = 10;
 
 /// [`SpectralMethod::Auto`]'s residual tolerance above [`AUTO_TIGHT_MAX_UNITS`] units:
 /// about half the restarts of 1e-12 at n = 2000–10 000, and ρ still within ≈ 1e-9
@@ -101,7 +111,11 @@ impl SpectralMethod {
         match *self {
             Self::Exact => None,
             Self::Auto if units <= EXACT_MAX_UNITS => None,
-            Self::Auto if units <= AUTO_TIGHT_MAX_UNITS => Some(ArnoldiOptions::default()),
+            Self::Auto if units <= AUTO_TIGHT_MAX_UNITS => Some(ArnoldiOptions {
+                basis: AUTO_SMALL_BASIS,
+                kept: AUTO_SMALL_KEPT,
+                ..ArnoldiOptions::default()
+            }),
             Self::Auto => Some(ArnoldiOptions {
                 tolerance: AUTO_LARGE_TOLERANCE,
                 ..ArnoldiOptions::default()
@@ -648,28 +662,9 @@ impl KrylovSchur {
     }
 }
 
-/// `Σ a b` with eight independent lanes (vectorizes; fixed order: deterministic).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for l in 0..8 {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    let mut tail = 0.0;
-    for (x, y) in ra.iter().zip(rb) {
-        tail += x * y;
-    }
-    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
-}
-
 /// `y −= a x`.
 fn axpy_neg(y: &mut [f64], a: f64, x: &[f64]) {
-    for (yi, &xi) in y.iter_mut().zip(x) {
-        *yi -= a * xi;
-    }
+    crate::simd::axpy(y, -a, x);
 }
 
 /// Deterministic values in [−1, 1) from splitmix64.

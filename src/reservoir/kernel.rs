@@ -11,6 +11,7 @@
 
 use super::{Activation, WeightStorage};
 use crate::init::Csr;
+pub(crate) use crate::simd::axpy;
 use crate::simd::simd_dispatch;
 
 /// How the recurrent weights are laid out for the product `W x`.
@@ -110,20 +111,9 @@ impl Kernel {
 
     /// `out = W x`. `table` is scratch (resized on first use, then reused).
     pub(crate) fn product(&self, x: &[f64], table: &mut Vec<f32>, out: &mut [f64]) {
-        let n = x.len();
         match self {
             Self::Zero => out.fill(0.0),
-            Self::Signed { scale, slices } => {
-                table.resize(2 * n + 1, 0.0);
-                let (pos, rest) = table.split_at_mut(n);
-                let (neg, zero) = rest.split_at_mut(n);
-                for ((p, m), &v) in pos.iter_mut().zip(neg.iter_mut()).zip(x) {
-                    *p = v as f32;
-                    *m = -(v as f32);
-                }
-                zero[0] = 0.0;
-                slices.product(*scale, table, out);
-            }
+            Self::Signed { scale, slices } => slices.mul_vec(*scale, x, table, out),
             Self::Sparse { row_ptr, col, val } => {
                 fill_f32(table, x);
                 for (r, o) in out.iter_mut().enumerate() {
@@ -154,38 +144,64 @@ pub(crate) fn single_magnitude(values: &[f64]) -> Option<f64> {
 /// Rows per slice of [`SignedSlices`].
 const SLICE_ROWS: usize = 16;
 
-/// `acc + table[i]` in f32.
-///
-/// On x86_64 one `addss` with a memory operand: written plainly, LLVM packs the sixteen
-/// running sums of a slice into vectors and assembles each vector from scalar loads,
-/// which measured 40 % slower than sixteen scalar adds. Same IEEE operation, same bits.
-///
-/// # Safety
-/// `i < table.len()`.
-#[inline(always)]
-unsafe fn add_entry(acc: f32, table: &[f32], i: usize) -> f32 {
-    debug_assert!(i < table.len());
-    #[cfg(target_arch = "x86_64")]
-    {
-        let mut acc = acc;
-        // SAFETY: the caller guarantees i < table.len(); the asm only reads that element.
-        unsafe {
-            std::arch::asm!(
-                "addss {acc}, dword ptr [{table} + {i} * 4]",
-                acc = inout(xmm_reg) acc,
-                table = in(reg) table.as_ptr(),
-                i = in(reg) i,
-                options(pure, readonly, nostack, preserves_flags),
-            );
-        }
-        acc
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        // SAFETY: the caller guarantees i < table.len().
-        acc + unsafe { *table.get_unchecked(i) }
-    }
+/// A table entry type for [`SignedSlices`]: f32 for the step, f64 for the spectral run.
+pub(crate) trait TableEntry: Copy + Into<f64> + std::ops::Neg<Output = Self> {
+    const ZERO: Self;
+    fn from_f64(v: f64) -> Self;
+
+    /// `acc + table[i]`.
+    ///
+    /// On x86_64 one scalar add with a memory operand: written plainly, LLVM packs the
+    /// sixteen running sums of a slice into vectors and assembles each vector from scalar
+    /// loads, which measured 40 % slower than sixteen scalar adds. Same IEEE operation,
+    /// same bits.
+    ///
+    /// # Safety
+    /// `i < table.len()`.
+    unsafe fn add_entry(acc: Self, table: &[Self], i: usize) -> Self;
 }
+
+/// Implements [`TableEntry`] for a float type whose x86_64 scalar add is `$add`.
+macro_rules! table_entry {
+    ($t:ty, $add:literal, $width:literal, $bytes:literal) => {
+        impl TableEntry for $t {
+            const ZERO: Self = 0.0;
+
+            fn from_f64(v: f64) -> Self {
+                v as $t
+            }
+
+            #[inline(always)]
+            unsafe fn add_entry(acc: Self, table: &[Self], i: usize) -> Self {
+                debug_assert!(i < table.len());
+                #[cfg(target_arch = "x86_64")]
+                {
+                    let mut acc = acc;
+                    // SAFETY: the caller guarantees i < table.len(); the asm only reads
+                    // that element.
+                    unsafe {
+                        std::arch::asm!(
+                            concat!($add, " {acc}, ", $width, " ptr [{table} + {i} * ", $bytes, "]"),
+                            acc = inout(xmm_reg) acc,
+                            table = in(reg) table.as_ptr(),
+                            i = in(reg) i,
+                            options(pure, readonly, nostack, preserves_flags),
+                        );
+                    }
+                    acc
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                {
+                    // SAFETY: the caller guarantees i < table.len().
+                    acc + unsafe { *table.get_unchecked(i) }
+                }
+            }
+        }
+    };
+}
+
+table_entry!(f32, "addss", "dword", 4);
+table_entry!(f64, "addsd", "qword", 8);
 
 /// A single-magnitude W in sliced-ELLPACK order (SELL-16): rows sorted by decreasing
 /// length, cut into slices of 16; slice `s` stores, for k = 0, 1, … up to its longest row,
@@ -204,8 +220,8 @@ pub(crate) struct SignedSlices {
 
 impl SignedSlices {
     /// Lays out W: index c for a positive entry in column c, n + c for a negative one, 2n
-    /// for padding (the table is `[x, −x, 0]`). Needs 2n < 2¹⁶.
-    fn new(w: &Csr) -> Self {
+    /// for padding (the table is `[x, −x, 0]`). Needs 2n < 2¹⁶ and a single magnitude.
+    pub(crate) fn new(w: &Csr) -> Self {
         let n = w.rows;
         let pad = 2 * n as u32;
         let row_len = |r: usize| w.row_ptr[r + 1] - w.row_ptr[r];
@@ -239,12 +255,12 @@ impl SignedSlices {
     }
 
     /// `out = scale · Σ table[indices]` for every row; `table` is `[x, −x, 0]`.
-    fn product(&self, scale: f64, table: &[f32], out: &mut [f64]) {
+    fn product<T: TableEntry>(&self, scale: f64, table: &[T], out: &mut [f64]) {
         let limit = 2 * out.len();
         assert!(table.len() > limit, "table holds [x, -x, 0]");
         for (s, rows) in self.rows.chunks(SLICE_ROWS).enumerate() {
             let block = &self.pairs[self.slice_ptr[s]..self.slice_ptr[s + 1]];
-            let mut acc = [0.0f32; SLICE_ROWS];
+            let mut acc = [T::ZERO; SLICE_ROWS];
             for k in block.chunks_exact(SLICE_ROWS / 2) {
                 for q in 0..SLICE_ROWS / 2 {
                     let (lo, hi) = ((k[q] & 0xffff) as usize, (k[q] >> 16) as usize);
@@ -252,15 +268,30 @@ impl SignedSlices {
                     // SAFETY: SignedSlices::new builds every index ≤ 2n < table.len()
                     // (asserted above).
                     unsafe {
-                        acc[2 * q] = add_entry(acc[2 * q], table, lo);
-                        acc[2 * q + 1] = add_entry(acc[2 * q + 1], table, hi);
+                        acc[2 * q] = T::add_entry(acc[2 * q], table, lo);
+                        acc[2 * q + 1] = T::add_entry(acc[2 * q + 1], table, hi);
                     }
                 }
             }
             for (&r, &a) in rows.iter().zip(&acc) {
-                out[r as usize] = scale * f64::from(a);
+                out[r as usize] = scale * a.into();
             }
         }
+    }
+
+    /// `out = scale · P x` with the table `[x, −x, 0]` built in `table` (reused).
+    pub(crate) fn mul_vec<T: TableEntry>(
+        &self,
+        scale: f64,
+        x: &[f64],
+        table: &mut Vec<T>,
+        out: &mut [f64],
+    ) {
+        table.clear();
+        table.extend(x.iter().map(|&v| T::from_f64(v)));
+        table.extend(x.iter().map(|&v| -T::from_f64(v)));
+        table.push(T::ZERO);
+        self.product(scale, table, out);
     }
 }
 
@@ -481,18 +512,6 @@ simd_dispatch! {
     ) => tanh_candidate_portable;
 }
 
-simd_dispatch! {
-    /// `y += a · x` (an input column times its input value), element-wise, fused.
-    pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) => axpy_portable;
-}
-
-#[inline(always)]
-fn axpy_portable(y: &mut [f64], a: f64, x: &[f64]) {
-    for (yi, &xi) in y.iter_mut().zip(x) {
-        *yi = xi.mul_add(a, *yi);
-    }
-}
-
 /// Maximum absolute error of [`fast_tanh`] against `f64::tanh`, measured over a dense grid
 /// of [−25, 25] (and asserted by a test).
 pub const FAST_TANH_MAX_ABS_ERROR: f64 = 3.4e-16;
@@ -609,10 +628,6 @@ mod tests {
         let base: Vec<f64> = (0..1001).map(|i| (i as f64 - 500.0) * 0.037).collect();
         let other: Vec<f64> = base.iter().map(|v| v.sin()).collect();
         let column: Vec<f64> = base.iter().map(|v| v.cos()).collect();
-        let (mut a1, mut a2) = (base.clone(), base.clone());
-        axpy_portable(&mut a1, 0.37, &other);
-        axpy(&mut a2, 0.37, &other);
-        assert_eq!(a1, a2);
         let (mut l1, mut l2) = (base.clone(), base.clone());
         tanh_leak_portable(&mut l1, &other, 0.1);
         activate_leak_in_place(&mut l2, &other, 0.1, Activation::Tanh);
@@ -623,7 +638,7 @@ mod tests {
         assert_eq!(c1, c2);
         // The fused candidate equals adding the column, activating, then leaking.
         let mut pre = other.clone();
-        axpy_portable(&mut pre, -0.7, &column);
+        axpy(&mut pre, -0.7, &column);
         let mut stepped = base.clone();
         tanh_leak_portable(&mut stepped, &pre, 0.1);
         assert_eq!(stepped, c1);
@@ -639,7 +654,7 @@ mod tests {
         for (p, b) in by_passes.iter_mut().zip(&base) {
             *p += b;
         }
-        axpy_portable(&mut by_passes, 0.5, &columns[..base.len()]);
+        axpy(&mut by_passes, 0.5, &columns[..base.len()]);
         assert_eq!(p1, by_passes);
 
         let n = 37;

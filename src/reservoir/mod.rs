@@ -291,6 +291,18 @@ fn measure_radius(w: &Csr, shift: f64, method: SpectralMethod) -> Result<f64> {
         return spectral::dense_radius(w.rows, &w.to_dense(), shift);
     };
     let options = spectral::ArnoldiOptions { shift, ..options };
+    if let Some(scale) = kernel::single_magnitude(&w.values)
+        && 2 * w.rows < 1 << 16
+    {
+        // The step's sliced layout, in f64.
+        let slices = kernel::SignedSlices::new(w);
+        let mut table = Vec::<f64>::new();
+        return spectral::arnoldi_radius(
+            w.rows,
+            |x, y| slices.mul_vec(scale, x, &mut table, y),
+            &options,
+        );
+    }
     match SignedPattern::new(w) {
         Some(signed) => spectral::arnoldi_radius(w.rows, |x, y| signed.mul_vec(x, y), &options),
         None => spectral::arnoldi_radius(w.rows, |x, y| w.mul_vec(x, y), &options),
@@ -299,7 +311,8 @@ fn measure_radius(w: &Csr, shift: f64, method: SpectralMethod) -> Result<f64> {
 
 /// A single-magnitude W as `s · P` with P's ±1 entries packed as u32 columns with the sign
 /// in the top bit: 4 bytes per non-zero instead of 12, for the spectral run's products
-/// (memory-bound at large n). f64 throughout, like [`Csr::mul_vec`].
+/// when n is too large for [`kernel::SignedSlices`] (memory-bound there). f64 throughout,
+/// like [`Csr::mul_vec`].
 struct SignedPattern<'a> {
     scale: f64,
     row_ptr: &'a [usize],
