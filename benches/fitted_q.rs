@@ -48,12 +48,18 @@ impl Environment for NullEnv {
     }
 }
 
-fn paper_agent(epsilon: f64, retrain_every: u64, eviction: WindowEviction) -> (FittedQ, NullEnv) {
+fn paper_agent(
+    epsilon: f64,
+    retrain_every: u64,
+    eviction: WindowEviction,
+    refit_threads: usize,
+) -> (FittedQ, NullEnv) {
     let env = NullEnv { t: 0 };
     let config = FittedQConfig {
         epsilon: EpsilonSchedule::constant(epsilon).unwrap(),
         retrain_every,
         eviction,
+        refit_threads,
         ..FittedQConfig::paper()
     };
     (FittedQ::new(config, &env).unwrap(), env)
@@ -65,7 +71,7 @@ fn decision(c: &mut Criterion) {
     // Decisions are timed in blocks of at most 1 500 (the paper's retrain interval) with
     // an untimed refit in between, so the sample window stays bounded as in a real run
     // (otherwise its storage would grow without end and the bench would time page faults).
-    let (mut agent, mut env) = paper_agent(0.0, u64::MAX, WindowEviction::Batch);
+    let (mut agent, mut env) = paper_agent(0.0, u64::MAX, WindowEviction::Batch, 1);
     agent.run(&mut env, 3_000, &mut ()).unwrap();
     let _ = agent.refit(&mut ()).unwrap();
     group.bench_function("greedy_3_actions/n400", |b| {
@@ -97,16 +103,17 @@ fn decision(c: &mut Criterion) {
 fn refit(c: &mut Criterion) {
     let mut group = c.benchmark_group("refit");
     group.sample_size(20);
-    for (name, eviction) in [
-        ("batch", WindowEviction::Batch),
-        ("sample", WindowEviction::Sample),
+    for (name, eviction, threads) in [
+        ("batch_eviction", WindowEviction::Batch, 1),
+        ("sample_eviction", WindowEviction::Sample, 1),
+        ("sample_eviction/2_threads", WindowEviction::Sample, 2),
     ] {
         // Fill the paper's 50 000-decision window (ε = 0: every decision a sample).
-        let (mut agent, mut env) = paper_agent(0.0, u64::MAX, eviction);
+        let (mut agent, mut env) = paper_agent(0.0, u64::MAX, eviction, threads);
         agent.run(&mut env, 51_500, &mut ()).unwrap();
         let _ = agent.refit(&mut ()).unwrap();
         group.bench_function(
-            format!("paper_window/add1500_remove1500_solve/{name}_eviction/n400"),
+            format!("paper_window/add1500_remove1500_solve/{name}/n400"),
             |b| {
                 b.iter_custom(|iters| {
                     let mut total = Duration::ZERO;

@@ -83,25 +83,34 @@ impl Ring {
 fn sliding_window(c: &mut Criterion) {
     let ring = Ring::new();
     let ridge = Ridge::default();
-    let mut eq = NormalEquations::new(N, 1).unwrap();
-    for i in 0..WINDOW_BATCHES {
-        let (x, y) = ring.batch(i);
-        eq.add_batch(x, y).unwrap();
-    }
-    let mut oldest = 0;
     let mut group = c.benchmark_group("readout/sliding_refit");
     group.sample_size(20);
-    let id = format!("window={}/slide={SLIDE}/n={N}/f32", WINDOW_BATCHES * SLIDE);
-    group.bench_function(BenchmarkId::from_parameter(id), |b| {
-        b.iter(|| {
-            let (x, y) = ring.batch(oldest + WINDOW_BATCHES);
+    for threads in [1, 2] {
+        let mut eq = NormalEquations::new(N, 1)
+            .unwrap()
+            .with_threads(threads)
+            .unwrap();
+        for i in 0..WINDOW_BATCHES {
+            let (x, y) = ring.batch(i);
             eq.add_batch(x, y).unwrap();
-            let (x, y) = ring.batch(oldest);
-            eq.remove_batch(x, y).unwrap();
-            oldest += 1;
-            eq.solve(&ridge).unwrap()
-        })
-    });
+        }
+        let mut oldest = 0;
+        let suffix = if threads == 1 { "" } else { "/2_threads" };
+        let id = format!(
+            "window={}/slide={SLIDE}/n={N}/f32{suffix}",
+            WINDOW_BATCHES * SLIDE
+        );
+        group.bench_function(BenchmarkId::from_parameter(id), |b| {
+            b.iter(|| {
+                let (x, y) = ring.batch(oldest + WINDOW_BATCHES);
+                eq.add_batch(x, y).unwrap();
+                let (x, y) = ring.batch(oldest);
+                eq.remove_batch(x, y).unwrap();
+                oldest += 1;
+                eq.solve(&ridge).unwrap()
+            })
+        });
+    }
     group.finish();
 }
 

@@ -104,7 +104,7 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// Returns [`Error::NotFinite`] for the first NaN or infinite element of `values`.
 pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
-    match values.iter().position(|v| !v.is_finite()) {
+    match crate::simd::first_non_finite_f64(values) {
         Some(index) => Err(Error::NotFinite { what, index }),
         None => Ok(()),
     }

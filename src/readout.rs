@@ -230,28 +230,39 @@ pub trait Element: Copy + Send + Sync + 'static + private::Sealed {
     fn is_finite_value(self) -> bool {
         self.to_f64().is_finite()
     }
+    /// Index of the first NaN or infinite value (vectorized scan).
+    #[doc(hidden)]
+    fn first_non_finite(values: &[Self]) -> Option<usize>;
+    /// The values themselves if they already are f64 (then no conversion copy is made).
+    #[doc(hidden)]
+    fn as_f64s(values: &[Self]) -> Option<&[f64]> {
+        let _ = values;
+        None
+    }
 }
 impl Element for f32 {
     fn to_f64(self) -> f64 {
         self as f64
+    }
+    fn first_non_finite(values: &[Self]) -> Option<usize> {
+        crate::simd::first_non_finite_f32(values)
     }
 }
 impl Element for f64 {
     fn to_f64(self) -> f64 {
         self
     }
+    fn as_f64s(values: &[Self]) -> Option<&[f64]> {
+        Some(values)
+    }
+    fn first_non_finite(values: &[Self]) -> Option<usize> {
+        crate::simd::first_non_finite_f64(values)
+    }
 }
 mod private {
     pub trait Sealed {}
     impl Sealed for f32 {}
     impl Sealed for f64 {}
-}
-
-fn check_finite_elements<T: Element>(what: &'static str, values: &[T]) -> Result<()> {
-    match values.iter().position(|v| !v.is_finite_value()) {
-        Some(index) => Err(Error::NotFinite { what, index }),
-        None => Ok(()),
-    }
 }
 
 /// [`Error::InvalidParameter`] unless both sizes are at least 1.
@@ -328,10 +339,12 @@ impl CompensatedSums {
 /// Reusable buffers for batch updates (not part of the accumulator's value).
 #[derive(Debug, Clone, Default)]
 struct Workspace {
-    /// A chunk of rows as a column-major `(n+1) × k` matrix, last row = 1.
+    /// A chunk of f32 rows widened to f64: a column-major `n × k` matrix.
     packed: Vec<f64>,
-    /// The same chunk with column `t` scaled by `w_t` (weighted updates only).
+    /// The chunk with column `t` scaled by `w_t` (weighted updates only).
     packed_weighted: Vec<f64>,
+    /// `Xᵀ W [Y, 1]`, column-major `n × (n_outputs + 1)`, summed over the chunks.
+    cross: Vec<f64>,
     /// The batch's own Gram matrix (lower triangle), `(n+1) × (n+1)` column-major.
     gram: Vec<f64>,
     /// The batch's `MᵀY`, `(n+1) × n_outputs` column-major.
@@ -757,7 +770,8 @@ impl NormalEquations {
         self.change(x, y, weight, sign)
     }
 
-    /// Validates everything, then adds (`sign` = +1) or removes (−1) the rows.
+    /// Validates, then adds (`sign` = +1) or removes (−1) the rows; the states are
+    /// checked as they are computed, before the sums change.
     fn change<T: Element>(
         &mut self,
         xs: &[T],
@@ -769,8 +783,7 @@ impl NormalEquations {
         if sign < 0.0 {
             self.check_removable(&batch)?;
         }
-        self.apply(batch, sign);
-        Ok(())
+        self.apply(batch, sign)
     }
 
     fn check_batch<'a, T: Element>(
@@ -782,7 +795,8 @@ impl NormalEquations {
         let rows = xs.len() / self.n_features;
         check_len("states", rows * self.n_features, xs.len())?;
         check_len("targets", rows * self.n_outputs, ys.len())?;
-        check_finite_elements("states", xs)?;
+        // States are checked chunk by chunk as the batch is computed (one pass over
+        // memory instead of two); nothing is mutated before that.
         check_finite("targets", ys)?;
         if let Some(w) = weights {
             check_len("weights", rows, w.len())?;
@@ -826,63 +840,106 @@ impl NormalEquations {
     }
 
     /// Folds a validated batch into the sums (`sign` = +1 add, −1 remove).
-    fn apply<T: Element>(&mut self, batch: Batch<'_, T>, sign: f64) {
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`] for a NaN/∞ state; the sums are then unchanged.
+    fn apply<T: Element>(&mut self, batch: Batch<'_, T>, sign: f64) -> Result<()> {
         if batch.rows == 0 {
-            return;
+            return Ok(());
         }
-        self.compute_batch(&batch);
+        self.compute_batch(&batch)?;
         let work = std::mem::take(&mut self.work);
         self.fold_sums(&work.gram, &work.rhs, batch.rows, sign);
         self.work = work;
+        Ok(())
     }
 
     /// Computes a validated, non-empty batch's own Gram matrix (lower triangle) and
     /// `MᵀY` into `self.work.gram` / `self.work.rhs`.
-    fn compute_batch<T: Element>(&mut self, batch: &Batch<'_, T>) {
-        let m = self.n_features + 1;
+    ///
+    /// Per chunk of rows X (k × n, row-major — which is X as an n × k column-major
+    /// matrix, so f64 rows are used in place): `XᵀWX` by one triangular matmul;
+    /// `XᵀW[Y, 1]` (its last column is the intercept row `Σ w_t x_t`), `Σ w_t` and
+    /// `Σ w_t y_t` by fused row updates.
+    fn compute_batch<T: Element>(&mut self, batch: &Batch<'_, T>) -> Result<()> {
+        let n = self.n_features;
+        let m = n + 1;
         let n_o = self.n_outputs;
         // Sequential by default: multithreaded faer was measured 2–5× slower on the
         // small shared machines this runs on (DESIGN.md §5).
         let par = match std::num::NonZeroUsize::new(self.threads) {
-            Some(n) if n.get() > 1 => Par::Rayon(n),
+            Some(threads) if threads.get() > 1 => Par::Rayon(threads),
             _ => Par::Seq,
         };
         let work = &mut self.work;
         work.gram.resize(m * m, 0.0);
         work.rhs.resize(m * n_o, 0.0);
+        work.cross.resize(n * (n_o + 1), 0.0);
+        let (mut weight_sum, mut target_sums) = (0.0, vec![0.0; n_o]);
         for (c, start) in (0..batch.rows).step_by(CHUNK_ROWS).enumerate() {
             let k = CHUNK_ROWS.min(batch.rows - start);
             let accum = if c == 0 { Accum::Replace } else { Accum::Add };
-            let xs = &batch.xs[start * self.n_features..(start + k) * self.n_features];
+            let xs = &batch.xs[start * n..(start + k) * n];
             let ys = &batch.ys[start * n_o..(start + k) * n_o];
-            pack_rows(&mut work.packed, xs, self.n_features);
-            let weighted = batch.weights.map(|w| {
-                scale_columns(
-                    &mut work.packed_weighted,
-                    &work.packed,
-                    &w[start..start + k],
-                    m,
-                );
-                &work.packed_weighted[..]
-            });
-            let p = MatRef::from_column_major_slice(&work.packed[..m * k], m, k);
-            let lhs = weighted.map_or(p, |pw| MatRef::from_column_major_slice(&pw[..m * k], m, k));
-            let y = MatRef::from_row_major_slice(ys, k, n_o);
+            let weights = batch.weights.map(|w| &w[start..start + k]);
+            if let Some(i) = T::first_non_finite(xs) {
+                return Err(Error::NotFinite {
+                    what: "states",
+                    index: start * n + i,
+                });
+            }
+            let x = match T::as_f64s(xs) {
+                Some(values) => MatRef::from_column_major_slice(values, n, k),
+                None => {
+                    widen(&mut work.packed, xs);
+                    MatRef::from_column_major_slice(&work.packed[..n * k], n, k)
+                }
+            };
+            let lhs = match weights {
+                Some(w) => {
+                    scale_columns(&mut work.packed_weighted, x, w);
+                    MatRef::from_column_major_slice(&work.packed_weighted[..n * k], n, k)
+                }
+                None => x,
+            };
             let gram = MatMut::from_column_major_slice_mut(&mut work.gram, m, m);
             triangular::matmul(
-                gram,
+                gram.submatrix_mut(0, 0, n, n),
                 BlockStructure::TriangularLower,
                 accum,
                 lhs,
                 BlockStructure::Rectangular,
-                p.transpose(),
+                x.transpose(),
                 BlockStructure::Rectangular,
                 1.0,
                 par,
             );
-            let rhs = MatMut::from_column_major_slice_mut(&mut work.rhs, m, n_o);
-            matmul(rhs, accum, lhs, y, 1.0, par);
+            if c == 0 {
+                work.cross.fill(0.0);
+            }
+            // XᵀW[Y, 1] row by row (a thin matmul through faer cost 4× more here).
+            for (t, y) in ys.chunks_exact(n_o).enumerate() {
+                let w = weights.map_or(1.0, |w| w[t]);
+                let row = x.col(t).try_as_col_major().expect("contiguous").as_slice();
+                for (o, &v) in y.iter().enumerate() {
+                    crate::simd::axpy(&mut work.cross[o * n..(o + 1) * n], w * v, row);
+                    target_sums[o] += w * v;
+                }
+                crate::simd::axpy(&mut work.cross[n_o * n..], w, row);
+                weight_sum += w;
+            }
         }
+        // Assemble the augmented sums: row n of the Gram matrix and of MᵀY.
+        let (cross, gram, rhs) = (&work.cross, &mut work.gram, &mut work.rhs);
+        for j in 0..n {
+            gram[j * m + n] = cross[n_o * n + j];
+        }
+        gram[n * m + n] = weight_sum;
+        for o in 0..n_o {
+            rhs[o * m..o * m + n].copy_from_slice(&cross[o * n..(o + 1) * n]);
+            rhs[o * m + n] = target_sums[o];
+        }
+        Ok(())
     }
 
     /// Folds a batch's Gram (lower triangle, column-major) and `MᵀY` into the running
@@ -930,7 +987,7 @@ impl NormalEquations {
         let (gram, rhs) = if batch.rows == 0 {
             (vec![0.0; m * m], vec![0.0; m * self.n_outputs])
         } else {
-            self.compute_batch(&batch);
+            self.compute_batch(&batch)?;
             // Hand the buffers over instead of copying them.
             (
                 std::mem::take(&mut self.work.gram),
@@ -1091,26 +1148,17 @@ impl NormalEquations {
     }
 }
 
-/// Packs row-major `xs` (k × n) into a column-major (n+1) × k buffer, last row 1.
-fn pack_rows<T: Element>(packed: &mut Vec<f64>, xs: &[T], n: usize) {
-    let m = n + 1;
-    let k = xs.len() / n;
-    packed.resize(m * k, 0.0);
-    for (dst, src) in packed.chunks_exact_mut(m).zip(xs.chunks_exact(n)) {
-        for (d, s) in dst[..n].iter_mut().zip(src) {
-            *d = s.to_f64();
-        }
-        dst[n] = 1.0;
-    }
+/// Widens row-major f32 (or other) rows to f64, in the same layout.
+fn widen<T: Element>(out: &mut Vec<f64>, xs: &[T]) {
+    out.clear();
+    out.extend(xs.iter().map(|v| v.to_f64()));
 }
 
-/// `out[:, t] = packed[:, t] · w[t]`.
-fn scale_columns(out: &mut Vec<f64>, packed: &[f64], w: &[f64], m: usize) {
-    out.resize(m * w.len(), 0.0);
-    for ((dst, src), &wt) in out.chunks_exact_mut(m).zip(packed.chunks_exact(m)).zip(w) {
-        for (d, s) in dst.iter_mut().zip(src) {
-            *d = s * wt;
-        }
+/// `out[:, t] = x[:, t] · w[t]` for a column-major n × k `x`.
+fn scale_columns(out: &mut Vec<f64>, x: MatRef<'_, f64>, w: &[f64]) {
+    out.clear();
+    for (t, &wt) in w.iter().enumerate() {
+        out.extend(x.col(t).iter().map(|&v| v * wt));
     }
 }
 

@@ -91,6 +91,46 @@ fn axpy_portable(y: &mut [f64], a: f64, x: &[f64]) {
     }
 }
 
+/// Index of the first NaN or infinite value, checked a block at a time without branches
+/// (`v − v` is 0 exactly for finite v) so the scan vectorizes.
+#[inline(always)]
+fn first_non_finite_portable<T: Copy + Into<f64>>(values: &[T]) -> Option<usize> {
+    const BLOCK: usize = 512;
+    #[allow(clippy::eq_op, reason = "v − v is NaN exactly for NaN and ±∞")]
+    let finite = |v: T| {
+        let v: f64 = v.into();
+        v - v == 0.0
+    };
+    let block = values
+        .chunks(BLOCK)
+        .position(|b| !b.iter().fold(true, |ok, &v| ok & finite(v)))?;
+    let start = block * BLOCK;
+    values[start..]
+        .iter()
+        .position(|&v| !finite(v))
+        .map(|i| start + i)
+}
+
+#[inline(always)]
+fn first_non_finite_f64_portable(values: &[f64]) -> Option<usize> {
+    first_non_finite_portable(values)
+}
+
+#[inline(always)]
+fn first_non_finite_f32_portable(values: &[f32]) -> Option<usize> {
+    first_non_finite_portable(values)
+}
+
+simd_dispatch! {
+    /// Index of the first NaN or ±∞ in `values`.
+    pub(crate) fn first_non_finite_f64(values: &[f64]) -> Option<usize> => first_non_finite_f64_portable;
+}
+
+simd_dispatch! {
+    /// Index of the first NaN or ±∞ in `values`.
+    pub(crate) fn first_non_finite_f32(values: &[f32]) -> Option<usize> => first_non_finite_f32_portable;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -105,6 +145,30 @@ mod tests {
             assert_eq!(dot(&a, &b).to_bits(), dot_portable(&a, &b).to_bits());
         }
         assert_eq!(dot(&[2.0, 3.0], &[4.0, 5.0, 6.0]), 23.0);
+    }
+
+    #[test]
+    fn non_finite_values_are_found_at_their_index() {
+        for len in [0, 1, 511, 512, 513, 5000] {
+            let clean = vec![1.5f64; len];
+            assert_eq!(first_non_finite_f64(&clean), None);
+            for bad_at in [0, len / 2, len.saturating_sub(1)] {
+                if len == 0 {
+                    continue;
+                }
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut v = clean.clone();
+                    v[bad_at] = bad;
+                    if bad_at + 1 < len {
+                        v[len - 1] = f64::NAN; // a later one must not win
+                    }
+                    assert_eq!(first_non_finite_f64(&v), Some(bad_at));
+                    let v32: Vec<f32> = v.iter().map(|&x| x as f32).collect();
+                    assert_eq!(first_non_finite_f32(&v32), Some(bad_at));
+                }
+            }
+        }
+        assert_eq!(first_non_finite_f64(&[f64::MAX, -f64::MAX, 1e-310]), None);
     }
 
     #[test]

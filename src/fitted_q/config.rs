@@ -134,6 +134,7 @@ impl ActionEncoding {
 /// | `absorbing` | [`AbsorbingReward::default`] | — | how rewards extend past an episode's end |
 /// | `rebuild_every` | 100 | ≥ 0 | with `Sample` eviction, refits between exact rebuilds of the accumulator from the window (0 = never) |
 /// | `seed` | 0 | any | seeds the reservoir, the exploration and the environment streams |
+/// | `refit_threads` | 1 | ≥ 1 | threads of each refit's matrix products ([`NormalEquations::with_threads`](crate::NormalEquations::with_threads)); results are reproducible for a given value |
 ///
 /// The paper fits by plain least squares (λ = 0). Early refits have fewer samples than
 /// the 401 unknowns, so the default adds a negligible ridge (1e-4 against Gram diagonals
@@ -174,6 +175,15 @@ pub struct FittedQConfig {
     pub rebuild_every: u64,
     /// Master seed.
     pub seed: u64,
+    /// Threads of each refit's matrix products (1: sequential, best when several runs
+    /// share the cores).
+    #[cfg_attr(feature = "serde", serde(default = "one_thread"))]
+    pub refit_threads: usize,
+}
+
+#[cfg(feature = "serde")]
+fn one_thread() -> usize {
+    1
 }
 
 impl Default for FittedQConfig {
@@ -207,6 +217,7 @@ impl FittedQConfig {
             absorbing: AbsorbingReward::default(),
             rebuild_every: 100,
             seed: 0,
+            refit_threads: 1,
         }
     }
 
@@ -236,6 +247,13 @@ impl FittedQConfig {
                 name: "retrain_every",
                 value: "0".into(),
                 expected: "at least 1 decision",
+            });
+        }
+        if self.refit_threads == 0 {
+            return Err(Error::InvalidParameter {
+                name: "refit_threads",
+                value: "0".into(),
+                expected: "at least 1 thread",
             });
         }
         if self.window == 0 {
@@ -288,3 +306,70 @@ impl FittedQConfig {
 /// assert_eq!(resq::fitted_q::MAX_WINDOW_BATCHES, 256);
 /// ```
 pub const MAX_WINDOW_BATCHES: u64 = 256;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tripped(config: FittedQConfig) -> &'static str {
+        match config.validate() {
+            Err(Error::InvalidParameter { name, .. }) => name,
+            other => panic!("expected an invalid parameter, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn every_validation_rule_trips_on_its_field() {
+        let paper = FittedQConfig::paper;
+        assert!(paper().validate().is_ok());
+        for discount in [-0.1, 1.5, f64::NAN] {
+            assert_eq!(
+                tripped(FittedQConfig {
+                    discount,
+                    ..paper()
+                }),
+                "discount"
+            );
+        }
+        let zero_retrain = FittedQConfig {
+            retrain_every: 0,
+            ..paper()
+        };
+        assert_eq!(tripped(zero_retrain), "retrain_every");
+        assert_eq!(
+            tripped(FittedQConfig {
+                window: 0,
+                ..paper()
+            }),
+            "window"
+        );
+        let no_threads = FittedQConfig {
+            refit_threads: 0,
+            ..paper()
+        };
+        assert_eq!(tripped(no_threads), "refit_threads");
+        let too_many_batches = FittedQConfig {
+            retrain_every: 100,
+            eviction: WindowEviction::Batch,
+            ..paper()
+        };
+        assert_eq!(tripped(too_many_batches), "eviction");
+        let absorbing = AbsorbingReward {
+            failure: RewardExtension::Constant(f64::INFINITY),
+            ..AbsorbingReward::default()
+        };
+        let bad_reward = FittedQConfig {
+            absorbing,
+            ..paper()
+        };
+        assert_eq!(tripped(bad_reward), "absorbing.failure");
+        let bad_reservoir = FittedQConfig {
+            reservoir: ReservoirConfig {
+                leak_rate: 0.0,
+                ..ReservoirConfig::paper()
+            },
+            ..paper()
+        };
+        assert_eq!(tripped(bad_reservoir), "leak_rate");
+    }
+}

@@ -115,7 +115,7 @@ impl FittedQ {
         let units = reservoir.units();
         Ok(FittedQ {
             readout: Readout::zeros(units, 1),
-            accumulator: NormalEquations::new(units, 1)?,
+            accumulator: NormalEquations::new(units, 1)?.with_threads(config.refit_threads)?,
             window: SampleWindow::new(units),
             episode: EpisodeBuffer::default(),
             state: reservoir.zero_state(),
