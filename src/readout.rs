@@ -888,17 +888,18 @@ impl NormalEquations {
                     index: start * n + i,
                 });
             }
-            let x = match T::as_f64s(xs) {
-                Some(values) => MatRef::from_column_major_slice(values, n, k),
+            let rows: &[f64] = match T::as_f64s(xs) {
+                Some(values) => values,
                 None => {
                     widen(&mut work.packed, xs);
-                    MatRef::from_column_major_slice(&work.packed[..n * k], n, k)
+                    &work.packed
                 }
             };
+            let x = MatRef::from_column_major_slice(rows, n, k);
             let lhs = match weights {
                 Some(w) => {
-                    scale_columns(&mut work.packed_weighted, x, w);
-                    MatRef::from_column_major_slice(&work.packed_weighted[..n * k], n, k)
+                    scale_rows(&mut work.packed_weighted, rows, n, w);
+                    MatRef::from_column_major_slice(&work.packed_weighted, n, k)
                 }
                 None => x,
             };
@@ -917,10 +918,10 @@ impl NormalEquations {
             if c == 0 {
                 work.cross.fill(0.0);
             }
-            // XᵀW[Y, 1] row by row (a thin matmul through faer cost 4× more here).
-            for (t, y) in ys.chunks_exact(n_o).enumerate() {
+            // XᵀW[Y, 1] row by row: as fast here as a thin faer matmul, and it gives
+            // Σ w_t and Σ w_t y_t in the same pass.
+            for ((t, y), row) in ys.chunks_exact(n_o).enumerate().zip(rows.chunks_exact(n)) {
                 let w = weights.map_or(1.0, |w| w[t]);
-                let row = x.col(t).try_as_col_major().expect("contiguous").as_slice();
                 for (o, &v) in y.iter().enumerate() {
                     crate::simd::axpy(&mut work.cross[o * n..(o + 1) * n], w * v, row);
                     target_sums[o] += w * v;
@@ -1154,11 +1155,11 @@ fn widen<T: Element>(out: &mut Vec<f64>, xs: &[T]) {
     out.extend(xs.iter().map(|v| v.to_f64()));
 }
 
-/// `out[:, t] = x[:, t] · w[t]` for a column-major n × k `x`.
-fn scale_columns(out: &mut Vec<f64>, x: MatRef<'_, f64>, w: &[f64]) {
+/// `out[t] = rows[t] · w[t]` for row-major `rows` of length `n`.
+fn scale_rows(out: &mut Vec<f64>, rows: &[f64], n: usize, w: &[f64]) {
     out.clear();
-    for (t, &wt) in w.iter().enumerate() {
-        out.extend(x.col(t).iter().map(|&v| v * wt));
+    for (row, &wt) in rows.chunks_exact(n).zip(w) {
+        out.extend(row.iter().map(|&v| v * wt));
     }
 }
 

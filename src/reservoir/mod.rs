@@ -848,7 +848,7 @@ pub struct State {
     x: Vec<f64>,
     /// Pre-activations (scratch).
     pre: Vec<f64>,
-    /// f32 copy of x for the product (scratch).
+    /// The f32 table the product reads (`[x, −x, 0]` or x, by layout; scratch).
     table: Vec<f32>,
 }
 
@@ -957,7 +957,7 @@ pub struct Candidates {
     shared: Vec<f64>,
     /// One candidate's pre-activation (scratch).
     pre: Vec<f64>,
-    /// f32 copy of x for the product (scratch).
+    /// The f32 table the product reads (`[x, −x, 0]` or x, by layout; scratch).
     table: Vec<f32>,
 }
 
