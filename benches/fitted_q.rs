@@ -3,11 +3,15 @@
 
 use std::convert::Infallible;
 use std::hint::black_box;
+use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::Rng;
-use resq::{Environment, EpsilonSchedule, FittedQ, FittedQConfig, Status, Step, WindowEviction};
+use resq::{
+    Environment, EpsilonSchedule, FittedQ, FittedQConfig, Observer, RefitReport, Status, Step,
+    WindowEviction,
+};
 
 /// An environment that costs nothing: the paper's 9 observations, constant, never ending
 /// before 60 decisions. Isolates the agent's own cost per decision.
@@ -100,30 +104,46 @@ fn decision(c: &mut Criterion) {
     group.finish();
 }
 
+/// Sums the time of the refits the agent runs on its schedule (each refit measures itself,
+/// from the window update to the solved readout).
+#[derive(Default)]
+struct RefitTimer {
+    total: Duration,
+    refits: u64,
+}
+
+impl Observer for RefitTimer {
+    fn refit_done(&mut self, report: &RefitReport) -> ControlFlow<()> {
+        self.total += report.elapsed;
+        self.refits += 1;
+        ControlFlow::Continue(())
+    }
+}
+
 fn refit(c: &mut Criterion) {
     let mut group = c.benchmark_group("refit");
     group.sample_size(20);
     for (name, eviction, threads) in [
         ("batch_eviction", WindowEviction::Batch, 1),
         ("sample_eviction", WindowEviction::Sample, 1),
+        ("sample_low_memory", WindowEviction::SampleLowMemory, 1),
         ("sample_eviction/2_threads", WindowEviction::Sample, 2),
     ] {
-        // Fill the paper's 50 000-decision window (ε = 0: every decision a sample).
-        let (mut agent, mut env) = paper_agent(0.0, u64::MAX, eviction, threads);
-        agent.run(&mut env, 51_500, &mut ()).unwrap();
-        let _ = agent.refit(&mut ()).unwrap();
+        // Fill the paper's 50 000-decision window (ε = 0: every decision a sample), with
+        // the paper's refit every 1 500 decisions.
+        let (mut agent, mut env) = paper_agent(0.0, 1_500, eviction, threads);
+        agent.run(&mut env, 51_000, &mut ()).unwrap();
         group.bench_function(
             format!("paper_window/add1500_remove1500_solve/{name}/n400"),
             |b| {
                 b.iter_custom(|iters| {
-                    let mut total = Duration::ZERO;
+                    let mut timer = RefitTimer::default();
                     for _ in 0..iters {
-                        agent.run(&mut env, 1_500, &mut ()).unwrap();
-                        let started = Instant::now();
-                        let _ = black_box(agent.refit(&mut ()).unwrap());
-                        total += started.elapsed();
+                        // 1 500 decisions end with exactly one scheduled refit.
+                        agent.run(&mut env, 1_500, &mut timer).unwrap();
                     }
-                    total
+                    assert_eq!(timer.refits, iters);
+                    timer.total
                 })
             },
         );

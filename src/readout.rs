@@ -324,6 +324,24 @@ impl CompensatedSums {
         }
     }
 
+    /// Adds `sign · values` to `kept` (plain f64) and the change of `kept` to the sums,
+    /// exactly: the sums then still hold `kept`'s rounded entries, to ε².
+    #[inline]
+    fn fold_through(&mut self, offset: usize, kept: &mut [f64], values: &[f64], sign: f64) {
+        let hi = &mut self.hi[offset..offset + values.len()];
+        let lo = &mut self.lo[offset..offset + values.len()];
+        for (((h, l), k), &v) in hi.iter_mut().zip(lo.iter_mut()).zip(kept).zip(values) {
+            let old = *k;
+            *k = old + sign * v;
+            for t in [*k, -old] {
+                let (s, e) = two_sum(*h, t);
+                let (s2, e2) = two_sum(s, *l + e);
+                *h = s2;
+                *l = e2;
+            }
+        }
+    }
+
     /// Adds another double-double vector's entries (`hi` and `lo` separately).
     fn fold_compensated(&mut self, offset: usize, other: &CompensatedSums, len: usize) {
         self.fold(offset, &other.hi[offset..offset + len], 1.0);
@@ -1049,6 +1067,46 @@ impl NormalEquations {
         Ok(())
     }
 
+    /// Adds (`sign = 1`) or removes (`sign = −1`) a batch both here and in `kept`, the
+    /// kept sums of a group of batches that this accumulator holds: what is folded in is
+    /// the change of `kept`'s rounded entries, so that removing `kept` later still cancels
+    /// to ε². O((n+1)²).
+    pub(crate) fn fold_through_kept(
+        &mut self,
+        kept: &mut BatchSums,
+        sums: &BatchSums,
+        sign: f64,
+    ) -> Result<()> {
+        self.check_sums(kept)?;
+        self.check_sums(sums)?;
+        if sign < 0.0 && sums.rows > kept.rows {
+            return Err(Error::NotEnoughSamples {
+                what: "remove",
+                needed: sums.rows,
+                available: kept.rows,
+            });
+        }
+        let m = self.n_features + 1;
+        for j in 0..m {
+            let col = j * m + j..(j + 1) * m;
+            self.gram.fold_through(
+                j * m + j,
+                &mut kept.gram[col.clone()],
+                &sums.gram[col],
+                sign,
+            );
+        }
+        self.rhs.fold_through(0, &mut kept.rhs, &sums.rhs, sign);
+        if sign > 0.0 {
+            kept.rows += sums.rows;
+            self.samples += sums.rows;
+        } else {
+            kept.rows -= sums.rows;
+            self.samples -= sums.rows;
+        }
+        Ok(())
+    }
+
     fn check_sums(&self, sums: &BatchSums) -> Result<()> {
         check_len("batch sums n_features", self.n_features, sums.n_features)?;
         check_len("batch sums n_outputs", self.n_outputs, sums.n_outputs)
@@ -1675,6 +1733,60 @@ mod tests {
     fn two_sum_is_exact() {
         let (s, e) = two_sum(1.0, 1e-20);
         assert_eq!((s, e), (1.0, 1e-20));
+    }
+
+    #[test]
+    fn kept_group_sums_leave_no_residue() {
+        // Base samples of order 1, then a group kept as one BatchSums: a huge batch
+        // (entries 1e4, squares 1e8) and a tiny one folded through it. Removing the group
+        // must give back the base to ε², although the kept sums rounded the tiny batch
+        // away (a plain `add_sums(tiny)` then `remove_sums(kept)` leaves ≈ 1e-8).
+        let mut eq = NormalEquations::new(2, 1).unwrap();
+        let base_x = [0.3, -0.7, 1.1, 0.4, -0.2, 0.9];
+        let base_y = [0.5, -1.0, 2.0];
+        eq.add_batch(&base_x, &base_y).unwrap();
+        let mut base = NormalEquations::new(2, 1).unwrap();
+        base.add_batch(&base_x, &base_y).unwrap();
+        let huge = eq.batch_sums(&[1e4, -1e4, 2e4, 1e4], &[3e4, 1e4]).unwrap();
+        let tiny = eq
+            .batch_sums(&[1.3e-4, 2.9e-4, -0.7e-4, 1.9e-4], &[1e-4, 5e-4])
+            .unwrap();
+        eq.add_sums(&huge).unwrap();
+        let mut kept = huge.clone();
+        eq.fold_through_kept(&mut kept, &tiny, 1.0).unwrap();
+        assert_eq!((kept.rows(), eq.samples()), (4, 7));
+        // Part of the group can leave alone, too.
+        eq.fold_through_kept(&mut kept, &tiny, -1.0).unwrap();
+        eq.fold_through_kept(&mut kept, &tiny, 1.0).unwrap();
+        eq.remove_sums(&kept).unwrap();
+        assert_eq!(eq.samples(), 3);
+        for i in 0..3 {
+            for j in 0..=i {
+                let (a, b) = (eq.gram(i, j), base.gram(i, j));
+                assert!(
+                    (a - b).abs() <= 1e-14 * b.abs().max(1.0),
+                    "gram({i},{j}) {a} vs {b}"
+                );
+            }
+            let (a, b) = (eq.cross(i, 0), base.cross(i, 0));
+            assert!(
+                (a - b).abs() <= 1e-14 * b.abs().max(1.0),
+                "cross({i}) {a} vs {b}"
+            );
+        }
+        // Removing more rows than the group holds is refused, and changes nothing.
+        let mut one_row = eq.batch_sums(&[1.0, 1.0], &[1.0]).unwrap();
+        let before = (eq.samples(), eq.gram(0, 0));
+        assert!(matches!(
+            eq.fold_through_kept(&mut one_row, &huge, -1.0),
+            Err(Error::NotEnoughSamples {
+                needed: 2,
+                available: 1,
+                ..
+            })
+        ));
+        assert_eq!((eq.samples(), eq.gram(0, 0)), before);
+        assert_eq!((one_row.rows(), one_row.gram[0]), (1, 1.0));
     }
 
     #[test]

@@ -96,7 +96,8 @@ struct Cli {
     #[arg(long, default_value_t = 50_000)]
     window: u64,
     /// Let samples leave the window in whole refit batches instead of exactly `window`
-    /// decisions after they were made (about half the refit cost)
+    /// decisions after they were made (same cost on the refit schedule; fits up to one
+    /// refit interval fewer decisions)
     #[arg(long)]
     batch_window: bool,
     /// Also write every trained agent as JSON (agents/CONDITION_RUN.json)

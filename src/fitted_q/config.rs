@@ -129,10 +129,10 @@ impl ActionEncoding {
 /// | `discount` | 1.0 | [0, 1] | γ of eq. (4) |
 /// | `retrain_every` | 1 500 | ≥ 1 | decisions between refits |
 /// | `window` | 50 000 | ≥ 1 | refits use the samples of the last `window` decisions |
-/// | `eviction` | [`WindowEviction::Sample`] | — | samples leave the window exactly on time, or in their refit batches (`Batch`: half the refit cost) |
+/// | `eviction` | [`WindowEviction::Sample`] | — | samples leave the window exactly on time (`Sample`: kept per-bin sums make a scheduled refit cost one rank-k product; `SampleLowMemory`: two), or in their refit batches (`Batch`) |
 /// | `learn_from_exploration` | `false` | bool | whether exploratory decisions are samples too (paper: no) |
 /// | `absorbing` | [`AbsorbingReward::default`] | — | how rewards extend past an episode's end |
-/// | `rebuild_every` | 100 | ≥ 0 | with `Sample` eviction, refits between exact rebuilds of the accumulator from the window (0 = never) |
+/// | `rebuild_every` | 100 | ≥ 0 | when expired samples are removed by rank-k products (`SampleLowMemory`, or `Sample` without bins), refits between exact rebuilds of the accumulator from the window (0 = never); kept sums need none |
 /// | `seed` | 0 | any | seeds the reservoir, the exploration and the environment streams |
 /// | `refit_threads` | 1 | ≥ 1 | threads of each refit's matrix products ([`NormalEquations::with_threads`](crate::NormalEquations::with_threads)); results are reproducible for a given value |
 ///
@@ -171,7 +171,8 @@ pub struct FittedQConfig {
     pub learn_from_exploration: bool,
     /// Reward extension past an episode's end.
     pub absorbing: AbsorbingReward,
-    /// Refits between exact rebuilds of the accumulator (0 = never).
+    /// Refits between exact rebuilds of the accumulator, when samples are removed by
+    /// products (0 = never).
     pub rebuild_every: u64,
     /// Master seed.
     pub seed: u64,
@@ -291,7 +292,8 @@ impl FittedQConfig {
 }
 
 /// The most refit batches [`WindowEviction::Batch`] may keep (memory 8(n+1)² bytes each):
-/// `window / retrain_every + 1` must not exceed it.
+/// `window / retrain_every + 1` must not exceed it. [`WindowEviction::Sample`] keeps
+/// eviction bins only up to this many too (beyond it, it removes samples by products).
 ///
 /// ```
 /// use resq::{FittedQConfig, WindowEviction};

@@ -116,7 +116,7 @@ impl FittedQ {
         Ok(FittedQ {
             readout: Readout::zeros(units, 1),
             accumulator: NormalEquations::new(units, 1)?.with_threads(config.refit_threads)?,
-            window: SampleWindow::new(units),
+            window: SampleWindow::new(units, config.eviction, config.window, config.retrain_every),
             episode: EpisodeBuffer::default(),
             state: reservoir.zero_state(),
             scratch: Scratch::new(env.observation_dim(), &config.actions),
@@ -408,12 +408,8 @@ impl FittedQ {
         let added = self.window.pending();
         let new_sample_mse = self.previous_readout_mse();
         let before = self.window.len();
-        self.window.sync(
-            &mut self.accumulator,
-            self.decisions,
-            self.config.window,
-            self.config.eviction,
-        )?;
+        self.window
+            .sync(&mut self.accumulator, self.decisions, self.config.window)?;
         let removed = before - self.window.len();
         self.refits += 1;
         if self.config.rebuild_every > 0 && self.refits.is_multiple_of(self.config.rebuild_every) {

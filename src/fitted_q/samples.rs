@@ -223,24 +223,79 @@ impl EpisodeBuffer {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum WindowEviction {
     /// Each sample leaves exactly `window` decisions after it was made: refits use the
-    /// samples of precisely the last `window` decisions. Removing them costs a rank-k
-    /// update per refit (k ≈ `retrain_every`). The default: the paper's window.
+    /// samples of precisely the last `window` decisions. The default: the paper's window.
+    ///
+    /// The accumulated samples are grouped in *eviction bins* of `retrain_every`
+    /// decisions, aligned so that each refit of the schedule evicts whole bins, and each
+    /// bin's sums are kept: a scheduled refit then removes the expired samples in
+    /// O(n²) per bin instead of a rank-k product (k ≈ `retrain_every`), which halves its
+    /// cost. Memory: 8(n+1)² bytes per bin (≈ 1.3 MB at n = 400; 36 bins, 46 MB, for the
+    /// paper's window). The bins are kept only while there are at most
+    /// [`MAX_WINDOW_BATCHES`](crate::fitted_q::MAX_WINDOW_BATCHES) of them and they take no
+    /// more memory than the window's own samples (4n bytes each); otherwise, and for
+    /// refits off the schedule, the expired samples are removed by a rank-k product, as
+    /// with [`SampleLowMemory`](Self::SampleLowMemory). Same window, same samples either way;
+    /// only the rounding differs.
     #[default]
     Sample,
+    /// The same exact window as [`Sample`](Self::Sample), without the bins' memory: every
+    /// refit removes the expired samples by a rank-k product (k ≈ `retrain_every`), about
+    /// twice the cost of a scheduled refit with `Sample`.
+    SampleLowMemory,
     /// Samples leave in the batches they were added in (one batch per refit), once the
     /// batch's oldest sample is more than `window` decisions old. Refits then use the
     /// samples of the last `window − retrain_every − episode length` to `window`
     /// decisions. Each batch's sums are kept (≈ 1.3 MB at n = 400) so removing it costs
-    /// O(n²) and leaves no rounding residue beyond ε²: about half the cost of a refit with `Sample`.
+    /// O(n²) and leaves no rounding residue beyond ε². The cost of a scheduled refit with
+    /// `Sample`, for any refit timing.
     Batch,
 }
 
-/// A batch of samples folded into the accumulator by one refit.
+/// Accumulated rows whose sums are kept, so that they leave the accumulator in O(n²).
 #[derive(Debug, Clone)]
-struct Batch {
+struct Group {
+    /// The eviction bin ([`Removal::Bins`]) or the refit ([`Removal::Batches`]).
+    key: u64,
     rows: usize,
-    oldest_decision: u64,
     sums: BatchSums,
+}
+
+/// How accumulated samples leave the accumulator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Removal {
+    /// Each expired sample by a rank-k product.
+    Rows,
+    /// Exact window, sums kept per eviction bin: sample `d` is in bin
+    /// `(d + offset) / width`, and a refit at a multiple of `width` evicts whole bins.
+    Bins { width: u64, offset: u64 },
+    /// Whole refit batches, once their oldest sample has expired.
+    Batches,
+}
+
+impl Removal {
+    fn new(eviction: WindowEviction, units: usize, window: u64, retrain_every: u64) -> Self {
+        match eviction {
+            WindowEviction::Batch => Removal::Batches,
+            WindowEviction::SampleLowMemory => Removal::Rows,
+            WindowEviction::Sample => {
+                let bins = window.div_ceil(retrain_every).saturating_add(2);
+                let m = units as u128 + 1;
+                let bin_bytes = 8 * m * m;
+                let sample_bytes = 4 * units as u128 * u128::from(window);
+                if retrain_every <= window
+                    && bins <= super::MAX_WINDOW_BATCHES
+                    && u128::from(bins) * bin_bytes <= sample_bytes
+                {
+                    Removal::Bins {
+                        width: retrain_every,
+                        offset: window % retrain_every,
+                    }
+                } else {
+                    Removal::Rows
+                }
+            }
+        }
+    }
 }
 
 /// Labelled samples of the last `window` decisions, in decision order, and the part of
@@ -259,12 +314,23 @@ pub(crate) struct SampleWindow {
     head: usize,
     /// Rows `head..accumulated` are in the accumulator; the rest are pending.
     accumulated: usize,
-    /// With [`WindowEviction::Batch`]: the accumulated rows, batch by batch, oldest first.
-    batches: VecDeque<Batch>,
+    removal: Removal,
+    /// With kept sums (bins or batches): the accumulated rows, group by group, oldest
+    /// first; together exactly rows `head..accumulated`.
+    groups: VecDeque<Group>,
+    /// Refits so far ([`Removal::Batches`] keys).
+    syncs: u64,
+    /// Accumulated rows removed by a rank-k product so far (the costly way).
+    pub(crate) rows_removed_by_product: u64,
 }
 
 impl SampleWindow {
-    pub(crate) fn new(units: usize) -> Self {
+    pub(crate) fn new(
+        units: usize,
+        eviction: WindowEviction,
+        window: u64,
+        retrain_every: u64,
+    ) -> Self {
         SampleWindow {
             units,
             states: Vec::new(),
@@ -272,7 +338,10 @@ impl SampleWindow {
             decisions: Vec::new(),
             head: 0,
             accumulated: 0,
-            batches: VecDeque::new(),
+            removal: Removal::new(eviction, units, window, retrain_every),
+            groups: VecDeque::new(),
+            syncs: 0,
+            rows_removed_by_product: 0,
         }
     }
 
@@ -297,50 +366,99 @@ impl SampleWindow {
         (&self.states[a * self.units..], &self.targets[a..])
     }
 
+    fn rows(&self, rows: std::ops::Range<usize>) -> (&[f32], &[f64]) {
+        (
+            &self.states[rows.start * self.units..rows.end * self.units],
+            &self.targets[rows],
+        )
+    }
+
     /// Brings `acc` up to date for a refit at decision `now`: samples older than the
     /// window are removed (or just dropped if they were never added), pending ones added.
-    pub(crate) fn sync(
-        &mut self,
-        acc: &mut NormalEquations,
-        now: u64,
-        window: u64,
-        eviction: WindowEviction,
-    ) -> Result<()> {
+    pub(crate) fn sync(&mut self, acc: &mut NormalEquations, now: u64, window: u64) -> Result<()> {
         let oldest_kept = now.saturating_sub(window);
-        match eviction {
-            WindowEviction::Sample => self.evict_samples(acc, oldest_kept)?,
-            WindowEviction::Batch => self.evict_batches(acc, oldest_kept)?,
+        match self.removal {
+            Removal::Batches => self.evict_batches(acc, oldest_kept)?,
+            Removal::Rows | Removal::Bins { .. } => self.evict_samples(acc, oldest_kept)?,
         }
-        if self.pending() > 0 {
-            let (states, targets) = self.pending_rows();
-            match eviction {
-                WindowEviction::Sample => acc.add_batch(states, targets)?,
-                WindowEviction::Batch => {
-                    let sums = acc.batch_sums(states, targets)?;
-                    acc.add_sums(&sums)?;
-                    self.batches.push_back(Batch {
-                        rows: sums.rows(),
-                        oldest_decision: self.decisions[self.accumulated],
-                        sums,
-                    });
-                }
-            }
-            self.accumulated = self.targets.len();
-        }
+        self.syncs += 1;
+        self.add_pending(acc)?;
         self.compact();
         Ok(())
     }
 
+    /// Folds the pending rows into `acc` (and into their groups, when sums are kept).
+    fn add_pending(&mut self, acc: &mut NormalEquations) -> Result<()> {
+        let end = self.targets.len();
+        if self.accumulated == end {
+            return Ok(());
+        }
+        if self.removal == Removal::Rows {
+            let (states, targets) = self.pending_rows();
+            acc.add_batch(states, targets)?;
+            self.accumulated = end;
+            return Ok(());
+        }
+        while self.accumulated < end {
+            let start = self.accumulated;
+            let key = self.group_key(self.decisions[start]);
+            let run = self.decisions[start..end].partition_point(|&d| self.group_key(d) == key);
+            let (states, targets) = self.rows(start..start + run);
+            let sums = acc.batch_sums(states, targets)?;
+            match self.groups.back_mut() {
+                Some(group) if group.key == key => {
+                    acc.fold_through_kept(&mut group.sums, &sums, 1.0)?;
+                    group.rows += run;
+                }
+                _ => {
+                    acc.add_sums(&sums)?;
+                    self.groups.push_back(Group {
+                        key,
+                        rows: run,
+                        sums,
+                    });
+                }
+            }
+            self.accumulated = start + run;
+        }
+        Ok(())
+    }
+
+    fn group_key(&self, decision: u64) -> u64 {
+        match self.removal {
+            Removal::Bins { width, offset } => decision.saturating_add(offset) / width,
+            Removal::Batches => self.syncs,
+            Removal::Rows => 0,
+        }
+    }
+
     fn evict_samples(&mut self, acc: &mut NormalEquations, oldest_kept: u64) -> Result<()> {
+        // Whole bins first, from their kept sums.
+        while let Some(group) = self.groups.front() {
+            if self.decisions[self.head + group.rows - 1] >= oldest_kept {
+                break;
+            }
+            acc.remove_sums(&group.sums)?;
+            self.head += group.rows;
+            self.groups.pop_front();
+        }
         let live = &self.decisions[self.head..];
         let expired = live.partition_point(|&d| d < oldest_kept);
         let expired_added = expired.min(self.accumulated - self.head);
         if expired_added > 0 {
             let rows = self.head..self.head + expired_added;
-            acc.remove_batch(
-                &self.states[rows.start * self.units..rows.end * self.units],
-                &self.targets[rows],
-            )?;
+            let states = &self.states[rows.start * self.units..rows.end * self.units];
+            let targets = &self.targets[rows];
+            match self.groups.front_mut() {
+                // A refit off the schedule: part of the oldest bin has expired.
+                Some(group) => {
+                    let sums = acc.batch_sums(states, targets)?;
+                    acc.fold_through_kept(&mut group.sums, &sums, -1.0)?;
+                    group.rows -= expired_added;
+                }
+                None => acc.remove_batch(states, targets)?,
+            }
+            self.rows_removed_by_product += expired_added as u64;
         }
         self.head += expired;
         self.accumulated = self.accumulated.max(self.head);
@@ -348,39 +466,38 @@ impl SampleWindow {
     }
 
     fn evict_batches(&mut self, acc: &mut NormalEquations, oldest_kept: u64) -> Result<()> {
-        while let Some(batch) = self.batches.front() {
-            if batch.oldest_decision >= oldest_kept {
+        while let Some(batch) = self.groups.front() {
+            if self.decisions[self.head] >= oldest_kept {
                 break;
             }
             acc.remove_sums(&batch.sums)?;
             self.head += batch.rows;
-            self.batches.pop_front();
+            self.groups.pop_front();
         }
         // Pending samples can only have expired when no batch is left (batches are
         // older than pending samples): drop them unfitted.
         let pending = &self.decisions[self.accumulated..];
         let expired = pending.partition_point(|&d| d < oldest_kept);
         if expired > 0 {
-            debug_assert!(self.batches.is_empty() && self.head == self.accumulated);
+            debug_assert!(self.groups.is_empty() && self.head == self.accumulated);
             self.head += expired;
             self.accumulated = self.head;
         }
         Ok(())
     }
 
-    /// Rebuilds `acc` from the live samples alone (bounds any rounding drift of the
-    /// add/remove stream of [`WindowEviction::Sample`]; batches leave no residue beyond ε²
-    /// and are kept as they are).
+    /// Rebuilds `acc` from the live samples alone: bounds the rounding drift that removals
+    /// by rank-k products leave (the product of the removed rows does not round like the
+    /// products they were added in). Kept sums (bins, batches) cancel to ε² when they
+    /// leave, so with them there is nothing to rebuild.
     pub(crate) fn rebuild(&mut self, acc: &mut NormalEquations) -> Result<()> {
-        if !self.batches.is_empty() {
+        if self.removal != Removal::Rows {
             return Ok(());
         }
         acc.clear();
         if self.len() > 0 {
-            acc.add_batch(
-                &self.states[self.head * self.units..],
-                &self.targets[self.head..],
-            )?;
+            let (states, targets) = self.rows(self.head..self.targets.len());
+            acc.add_batch(states, targets)?;
         }
         self.accumulated = self.targets.len();
         Ok(())
@@ -502,39 +619,65 @@ mod tests {
         );
     }
 
-    /// Feeds random labelled episodes through a window for many refits and checks the
-    /// accumulator against a fresh one built from the live samples only.
-    fn window_matches_a_fresh_accumulator(eviction: WindowEviction) {
+    /// Feeds random labelled episodes through a window for many refits (every 40
+    /// decisions, or at irregular times when `irregular`) and checks the accumulator
+    /// against a fresh one built from the live samples only. Returns the window.
+    fn window_matches_a_fresh_accumulator(
+        eviction: WindowEviction,
+        irregular: bool,
+        rebuild_every: u64,
+    ) -> SampleWindow {
         use rand::RngExt;
-        let units = 6;
+        let (units, window_len, retrain_every) = (6, 300, 40);
         let mut rng = crate::seeded_rng(3);
-        let mut window = SampleWindow::new(units);
+        let mut window = SampleWindow::new(units, eviction, window_len, retrain_every);
         let mut acc = NormalEquations::new(units, 1).unwrap();
         let mut episode = EpisodeBuffer::default();
         let mut decision = 0u64;
+        let mut next_refit = retrain_every;
+        let mut episode_left = rng.random_range(1..9);
         for refit in 1..=300u64 {
-            while decision < refit * 40 {
-                for _ in 0..rng.random_range(1..9) {
-                    let state: Vec<f64> = (0..units)
-                        .map(|_| rng.random::<f64>() * 2.0 - 1.0)
-                        .collect();
-                    if rng.random_bool(0.7) {
-                        episode.push_sample(&state, decision);
-                    }
-                    episode.push_reward(-rng.random::<f64>());
-                    decision += 1;
+            // Refits come at exactly `next_refit`, mid-episode as in the agent.
+            while decision < next_refit {
+                let state: Vec<f64> = (0..units)
+                    .map(|_| rng.random::<f64>() * 2.0 - 1.0)
+                    .collect();
+                if rng.random_bool(0.7) {
+                    episode.push_sample(&state, decision);
                 }
-                episode.finish_into(&mut window, RewardExtension::RepeatLast, 5, 0.9);
+                episode.push_reward(-rng.random::<f64>());
+                decision += 1;
+                episode_left -= 1;
+                if episode_left == 0 {
+                    episode.finish_into(&mut window, RewardExtension::RepeatLast, 5, 0.9);
+                    episode_left = rng.random_range(1..9);
+                }
             }
-            window.sync(&mut acc, decision, 300, eviction).unwrap();
+            next_refit += if irregular {
+                rng.random_range(1..90)
+            } else {
+                retrain_every
+            };
+            window.sync(&mut acc, decision, window_len).unwrap();
+            if rebuild_every > 0 && refit % rebuild_every == 0 {
+                window.rebuild(&mut acc).unwrap();
+            }
             assert_eq!(window.pending(), 0);
             let oldest = window.decisions[window.head];
             assert!(
-                oldest + 300 >= decision,
+                oldest + window_len >= decision,
                 "nothing older than the window is fitted"
             );
-            if eviction == WindowEviction::Sample {
-                assert!(window.head == 0 || window.decisions[window.head - 1] + 300 < decision);
+            if eviction != WindowEviction::Batch {
+                assert!(
+                    window.head == 0 || window.decisions[window.head - 1] + window_len < decision,
+                    "every sample of the window is fitted"
+                );
+            }
+            if window.removal != Removal::Rows {
+                let grouped: usize = window.groups.iter().map(|g| g.rows).sum();
+                assert_eq!(grouped, window.accumulated - window.head);
+                assert!(window.groups.iter().all(|g| g.rows == g.sums.rows()));
             }
         }
         let mut fresh = NormalEquations::new(units, 1).unwrap();
@@ -559,22 +702,75 @@ mod tests {
                 "cross({i}) {a} vs {b}"
             );
         }
+        window
     }
 
     #[test]
-    fn sample_eviction_keeps_the_accumulator_equal_to_the_window() {
-        window_matches_a_fresh_accumulator(WindowEviction::Sample);
+    fn sample_eviction_on_schedule_removes_whole_bins_only() {
+        let window = window_matches_a_fresh_accumulator(WindowEviction::Sample, false, 0);
+        assert!(matches!(
+            window.removal,
+            Removal::Bins {
+                width: 40,
+                offset: 20
+            }
+        ));
+        assert_eq!(window.rows_removed_by_product, 0);
+    }
+
+    #[test]
+    fn sample_eviction_off_schedule_removes_partial_bins_by_product() {
+        let window = window_matches_a_fresh_accumulator(WindowEviction::Sample, true, 0);
+        assert!(window.rows_removed_by_product > 0);
+    }
+
+    #[test]
+    fn low_memory_sample_eviction_keeps_the_accumulator_equal_to_the_window() {
+        for irregular in [false, true] {
+            let window =
+                window_matches_a_fresh_accumulator(WindowEviction::SampleLowMemory, irregular, 7);
+            assert!(window.groups.is_empty() && window.rows_removed_by_product > 0);
+        }
     }
 
     #[test]
     fn batch_eviction_keeps_the_accumulator_equal_to_the_window() {
-        window_matches_a_fresh_accumulator(WindowEviction::Batch);
+        for irregular in [false, true] {
+            window_matches_a_fresh_accumulator(WindowEviction::Batch, irregular, 7);
+        }
+    }
+
+    #[test]
+    fn bins_are_kept_only_while_they_fit() {
+        let paper = Removal::new(WindowEviction::Sample, 400, 50_000, 1_500);
+        assert_eq!(
+            paper,
+            Removal::Bins {
+                width: 1_500,
+                offset: 500
+            }
+        );
+        // 36 bins of 8·401² bytes would outweigh 50 000 samples of 4·2 000 bytes... at
+        // n = 2 000 (32 MB per bin, 1.15 GB against 400 MB): no bins.
+        assert_eq!(
+            Removal::new(WindowEviction::Sample, 2_000, 50_000, 1_500),
+            Removal::Rows
+        );
+        // More than 256 bins, or a retrain interval longer than the window: no bins.
+        assert_eq!(
+            Removal::new(WindowEviction::Sample, 10, 50_000, 100),
+            Removal::Rows
+        );
+        assert_eq!(
+            Removal::new(WindowEviction::Sample, 10, 1_000, u64::MAX),
+            Removal::Rows
+        );
     }
 
     #[test]
     fn episode_buffer_labels_only_its_samples() {
         let mut ep = EpisodeBuffer::default();
-        let mut window = SampleWindow::new(2);
+        let mut window = SampleWindow::new(2, WindowEviction::Sample, 10, 5);
         ep.push_reward(-1.0); // forced, not a sample
         ep.push_sample(&[0.5, -0.5], 1);
         ep.push_reward(-1.0);
