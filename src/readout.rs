@@ -367,11 +367,19 @@ struct Workspace {
     gram: Vec<f64>,
     /// The batch's `MᵀY`, `(n+1) × n_outputs` column-major.
     rhs: Vec<f64>,
+    /// `Σ w_t` over the batch (or part).
+    weight_sum: f64,
+    /// `Σ w_t y_t` per output.
+    target_sums: Vec<f64>,
 }
 
 /// Rows per matmul chunk: bounds the packed buffer to ≈ 6.6 MB at n = 400 while keeping
 /// each product large enough for full gemm efficiency.
 const CHUNK_ROWS: usize = 2048;
+
+/// Fewest rows a thread of a multithreaded batch update takes (smaller batches use fewer
+/// threads): below it, starting a thread costs more than it saves.
+const MIN_PART_ROWS: usize = 256;
 
 /// Streaming normal equations of a linear least-squares problem: running sums of the
 /// augmented Gram matrix `MᵀM` (lower triangle only) and of `MᵀY`, with
@@ -423,6 +431,8 @@ pub struct NormalEquations {
     /// Augmented `MᵀY`, `(n+1) × n_outputs` column-major.
     rhs: CompensatedSums,
     work: Workspace,
+    /// Workspaces of the extra threads of a multithreaded batch update.
+    extra_work: Vec<Workspace>,
     /// Threads of each batch product (1 = sequential, the default).
     threads: usize,
 }
@@ -457,15 +467,19 @@ impl NormalEquations {
             gram: CompensatedSums::zeros(m * m),
             rhs: CompensatedSums::zeros(m * n_outputs),
             work: Workspace::default(),
+            extra_work: Vec::new(),
             threads: 1,
         })
     }
 
-    /// Sets how many threads each batch product may use (default 1). More threads only
-    /// pay off for large batches on otherwise idle cores: on 2 shared cores, multithreaded
-    /// linear algebra was measured several times slower (DESIGN.md §5), and runs of an
-    /// experiment are better parallelized across each other. Results are identical for
-    /// any thread count only up to rounding (the product's summation order changes).
+    /// Sets how many threads each batch product may use (default 1). A batch of k rows is
+    /// split into `min(threads, k / 256)` contiguous parts, each summed sequentially on
+    /// rayon's global pool into its own buffers (≈ 1.3 MB at n = 400) and then added up:
+    /// on 2 idle cores, 50 000 rows took 0.52× and a 1 500-row slide 0.62× the
+    /// single-thread time. Keep 1 when the cores are busy with other work (e.g. several
+    /// runs of an experiment in parallel). For a given thread count the results are the
+    /// same bits every time; across thread counts they agree up to rounding (the parts
+    /// are summed separately).
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] if `threads` is 0.
@@ -619,7 +633,9 @@ impl NormalEquations {
     /// # Errors
     /// [`Error::DimensionMismatch`] if `xs.len()` is not a multiple of n_features or `ys`
     /// does not have k × n_outputs values; [`Error::NotFinite`] for NaN/∞ (index into
-    /// the slice that holds it). The accumulator is then unchanged.
+    /// the slice that holds it), or for finite states so large that their squares
+    /// overflow (`what` says so; index of the Gram entry). The accumulator is then
+    /// unchanged.
     ///
     /// ```
     /// let mut eq = resq::NormalEquations::new(2, 1)?;
@@ -875,88 +891,67 @@ impl NormalEquations {
     /// Computes a validated, non-empty batch's own Gram matrix (lower triangle) and
     /// `MᵀY` into `self.work.gram` / `self.work.rhs`.
     ///
-    /// Per chunk of rows X (k × n, row-major — which is X as an n × k column-major
-    /// matrix, so f64 rows are used in place): `XᵀWX` by one triangular matmul;
-    /// `XᵀW[Y, 1]` (its last column is the intercept row `Σ w_t x_t`), `Σ w_t` and
-    /// `Σ w_t y_t` by fused row updates.
+    /// With `threads > 1` the rows are split into that many contiguous parts (of at least
+    /// [`MIN_PART_ROWS`]), each summed sequentially by its own thread into its own
+    /// workspace, then added up: no synchronization inside the products, and for a given
+    /// thread count the same bits every time.
     fn compute_batch<T: Element>(&mut self, batch: &Batch<'_, T>) -> Result<()> {
-        let n = self.n_features;
+        let (n, n_o) = (self.n_features, self.n_outputs);
         let m = n + 1;
-        let n_o = self.n_outputs;
-        // Sequential by default: multithreaded faer was measured 2–5× slower on the
-        // small shared machines this runs on (DESIGN.md §5).
-        let par = match std::num::NonZeroUsize::new(self.threads) {
-            Some(threads) if threads.get() > 1 => Par::Rayon(threads),
-            _ => Par::Seq,
+        let parts = self.threads.min(batch.rows / MIN_PART_ROWS).max(1);
+        let bounds = |p: usize| p * batch.rows / parts;
+        let part = |p: usize| Part {
+            first_row: bounds(p),
+            xs: &batch.xs[bounds(p) * n..bounds(p + 1) * n],
+            ys: &batch.ys[bounds(p) * n_o..bounds(p + 1) * n_o],
+            weights: batch.weights.map(|w| &w[bounds(p)..bounds(p + 1)]),
         };
-        let work = &mut self.work;
-        work.gram.resize(m * m, 0.0);
-        work.rhs.resize(m * n_o, 0.0);
-        work.cross.resize(n * (n_o + 1), 0.0);
-        let (mut weight_sum, mut target_sums) = (0.0, vec![0.0; n_o]);
-        for (c, start) in (0..batch.rows).step_by(CHUNK_ROWS).enumerate() {
-            let k = CHUNK_ROWS.min(batch.rows - start);
-            let accum = if c == 0 { Accum::Replace } else { Accum::Add };
-            let xs = &batch.xs[start * n..(start + k) * n];
-            let ys = &batch.ys[start * n_o..(start + k) * n_o];
-            let weights = batch.weights.map(|w| &w[start..start + k]);
-            if let Some(i) = T::first_non_finite(xs) {
-                return Err(Error::NotFinite {
-                    what: "states",
-                    index: start * n + i,
-                });
-            }
-            let rows: &[f64] = match T::as_f64s(xs) {
-                Some(values) => values,
-                None => {
-                    widen(&mut work.packed, xs);
-                    &work.packed
+        if parts == 1 {
+            sum_part(&mut self.work, n, n_o, &part(0))?;
+        } else {
+            use rayon::prelude::*;
+            self.extra_work.resize_with(parts - 1, Workspace::default);
+            let mut jobs: Vec<(&mut Workspace, Part<'_, T>)> = std::iter::once(&mut self.work)
+                .chain(self.extra_work.iter_mut())
+                .enumerate()
+                .map(|(p, work)| (work, part(p)))
+                .collect();
+            // rayon's pool: its threads persist (and so do their faer scratch buffers);
+            // a fresh thread per batch was measured up to 1.8× slower at 1 500 rows.
+            let results: Vec<Result<()>> = jobs
+                .par_iter_mut()
+                .map(|(work, part)| sum_part(work, n, n_o, part))
+                .collect();
+            // The first bad row in batch order, whichever thread saw it.
+            results.into_iter().collect::<Result<Vec<()>>>()?;
+            for other in &self.extra_work {
+                for j in 0..n {
+                    let col = j * m + j..j * m + n;
+                    for (dst, &src) in self.work.gram[col.clone()].iter_mut().zip(&other.gram[col])
+                    {
+                        *dst += src;
+                    }
                 }
-            };
-            let x = MatRef::from_column_major_slice(rows, n, k);
-            let lhs = match weights {
-                Some(w) => {
-                    scale_rows(&mut work.packed_weighted, rows, n, w);
-                    MatRef::from_column_major_slice(&work.packed_weighted, n, k)
+                for (dst, &src) in self.work.cross.iter_mut().zip(&other.cross) {
+                    *dst += src;
                 }
-                None => x,
-            };
-            let gram = MatMut::from_column_major_slice_mut(&mut work.gram, m, m);
-            triangular::matmul(
-                gram.submatrix_mut(0, 0, n, n),
-                BlockStructure::TriangularLower,
-                accum,
-                lhs,
-                BlockStructure::Rectangular,
-                x.transpose(),
-                BlockStructure::Rectangular,
-                1.0,
-                par,
-            );
-            if c == 0 {
-                work.cross.fill(0.0);
-            }
-            // XᵀW[Y, 1] row by row: as fast here as a thin faer matmul, and it gives
-            // Σ w_t and Σ w_t y_t in the same pass.
-            for ((t, y), row) in ys.chunks_exact(n_o).enumerate().zip(rows.chunks_exact(n)) {
-                let w = weights.map_or(1.0, |w| w[t]);
-                for (o, &v) in y.iter().enumerate() {
-                    crate::simd::axpy(&mut work.cross[o * n..(o + 1) * n], w * v, row);
-                    target_sums[o] += w * v;
+                self.work.weight_sum += other.weight_sum;
+                for (dst, &src) in self.work.target_sums.iter_mut().zip(&other.target_sums) {
+                    *dst += src;
                 }
-                crate::simd::axpy(&mut work.cross[n_o * n..], w, row);
-                weight_sum += w;
             }
         }
         // Assemble the augmented sums: row n of the Gram matrix and of MᵀY.
+        let work = &mut self.work;
+        work.rhs.resize(m * n_o, 0.0);
         let (cross, gram, rhs) = (&work.cross, &mut work.gram, &mut work.rhs);
         for j in 0..n {
             gram[j * m + n] = cross[n_o * n + j];
         }
-        gram[n * m + n] = weight_sum;
+        gram[n * m + n] = work.weight_sum;
         for o in 0..n_o {
             rhs[o * m..o * m + n].copy_from_slice(&cross[o * n..(o + 1) * n]);
-            rhs[o * m + n] = target_sums[o];
+            rhs[o * m + n] = work.target_sums[o];
         }
         Ok(())
     }
@@ -1211,6 +1206,100 @@ impl NormalEquations {
 fn widen<T: Element>(out: &mut Vec<f64>, xs: &[T]) {
     out.clear();
     out.extend(xs.iter().map(|v| v.to_f64()));
+}
+
+/// Rows of a batch summed by one thread.
+struct Part<'a, T> {
+    /// Index of the part's first row in the batch (for error positions).
+    first_row: usize,
+    xs: &'a [T],
+    ys: &'a [f64],
+    weights: Option<&'a [f64]>,
+}
+
+/// Sums one part of a batch into `work`: its Gram matrix (the `n × n` lower triangle of
+/// the `(n+1) × (n+1)` `work.gram`), `XᵀW[Y, 1]` into `work.cross`, `Σ w_t` and
+/// `Σ w_t y_t`.
+///
+/// Per chunk of rows X (k × n, row-major — which is X as an n × k column-major matrix,
+/// so f64 rows are used in place): `XᵀWX` by one sequential triangular matmul; the rest
+/// by fused row updates.
+///
+/// States are checked for NaN/∞ through the Gram diagonal (`Σ w_t x_ti²` is finite
+/// exactly when every `x_ti` is, unless finite values overflow): the data are scanned
+/// only when it is not, to name the first bad value.
+fn sum_part<T: Element>(
+    work: &mut Workspace,
+    n: usize,
+    n_o: usize,
+    part: &Part<'_, T>,
+) -> Result<()> {
+    let m = n + 1;
+    let rows = part.xs.len() / n;
+    work.gram.resize(m * m, 0.0);
+    work.cross.clear();
+    work.cross.resize(n * (n_o + 1), 0.0);
+    work.weight_sum = 0.0;
+    work.target_sums.clear();
+    work.target_sums.resize(n_o, 0.0);
+    for (c, start) in (0..rows).step_by(CHUNK_ROWS).enumerate() {
+        let k = CHUNK_ROWS.min(rows - start);
+        let accum = if c == 0 { Accum::Replace } else { Accum::Add };
+        let xs = &part.xs[start * n..(start + k) * n];
+        let ys = &part.ys[start * n_o..(start + k) * n_o];
+        let weights = part.weights.map(|w| &w[start..start + k]);
+        let rows: &[f64] = match T::as_f64s(xs) {
+            Some(values) => values,
+            None => {
+                widen(&mut work.packed, xs);
+                &work.packed
+            }
+        };
+        let x = MatRef::from_column_major_slice(rows, n, k);
+        let lhs = match weights {
+            Some(w) => {
+                scale_rows(&mut work.packed_weighted, rows, n, w);
+                MatRef::from_column_major_slice(&work.packed_weighted, n, k)
+            }
+            None => x,
+        };
+        let gram = MatMut::from_column_major_slice_mut(&mut work.gram, m, m);
+        triangular::matmul(
+            gram.submatrix_mut(0, 0, n, n),
+            BlockStructure::TriangularLower,
+            accum,
+            lhs,
+            BlockStructure::Rectangular,
+            x.transpose(),
+            BlockStructure::Rectangular,
+            1.0,
+            Par::Seq,
+        );
+        // XᵀW[Y, 1] row by row: as fast here as a thin faer matmul, and it gives
+        // Σ w_t and Σ w_t y_t in the same pass.
+        for ((t, y), row) in ys.chunks_exact(n_o).enumerate().zip(rows.chunks_exact(n)) {
+            let w = weights.map_or(1.0, |w| w[t]);
+            for (o, &v) in y.iter().enumerate() {
+                crate::simd::axpy(&mut work.cross[o * n..(o + 1) * n], w * v, row);
+                work.target_sums[o] += w * v;
+            }
+            crate::simd::axpy(&mut work.cross[n_o * n..], w, row);
+            work.weight_sum += w;
+        }
+    }
+    if let Some(j) = (0..n).find(|&j| !work.gram[j * m + j].is_finite()) {
+        return Err(match T::first_non_finite(part.xs) {
+            Some(i) => Error::NotFinite {
+                what: "states",
+                index: part.first_row * n + i,
+            },
+            None => Error::NotFinite {
+                what: "Gram matrix of the states (finite values overflow)",
+                index: j * m + j,
+            },
+        });
+    }
+    Ok(())
 }
 
 /// `out[t] = rows[t] · w[t]` for row-major `rows` of length `n`.

@@ -441,6 +441,13 @@ fn every_error_path_is_typed_and_leaves_the_accumulator_unchanged() {
             index: 1
         })
     ));
+    // Finite states whose squares overflow: an error too (and nothing changes), not an
+    // infinite Gram matrix.
+    let huge = [1e200, 0.0, 1.0];
+    assert!(matches!(
+        eq.add_batch(&huge, &ys[..2]),
+        Err(Error::NotFinite { what, index: 0 }) if what.contains("overflow")
+    ));
     let nan32 = [1.0f32, 2.0, f32::NAN];
     assert!(matches!(
         eq.add_batch(&nan32, &ys[..2]),
@@ -674,6 +681,42 @@ fn threaded_batches_agree_with_sequential_ones() {
                 "gram({i},{j}): {a} vs {b}"
             );
         }
+    }
+    for threads in [2, 3] {
+        let mut par = NormalEquations::new(n, 1)
+            .unwrap()
+            .with_threads(threads)
+            .unwrap();
+        let weights: Vec<f64> = (0..rows).map(|i| 0.5 + (i % 3) as f64).collect();
+        let mut seq = NormalEquations::new(n, 1).unwrap();
+        seq.add_batch_weighted(&xs, &ys, &weights).unwrap();
+        par.add_batch_weighted(&xs, &ys, &weights).unwrap();
+        assert_eq!(par.samples(), rows);
+        for i in 0..=n {
+            for j in 0..=i {
+                let (a, b) = (seq.gram(i, j), par.gram(i, j));
+                assert!(
+                    (a - b).abs() <= 1e-12 * a.abs().max(1.0),
+                    "{threads} threads gram({i},{j}): {a} vs {b}"
+                );
+            }
+            let (a, b) = (seq.cross(i, 0), par.cross(i, 0));
+            assert!(
+                (a - b).abs() <= 1e-12 * a.abs().max(1.0),
+                "{threads} threads cross({i}): {a} vs {b}"
+            );
+        }
+        // A NaN in a later thread's part, and another further on: the first is named,
+        // with its index in the whole batch, and nothing changes.
+        let mut bad = xs.clone();
+        bad[(rows - 10) * n + 3] = f64::INFINITY;
+        bad[(rows - 1) * n] = f64::NAN;
+        let before = (par.samples(), par.gram(3, 3), par.cross(3, 0));
+        assert!(matches!(
+            par.add_batch(&bad, &ys),
+            Err(resq::Error::NotFinite { what: "states", index }) if index == (rows - 10) * n + 3
+        ));
+        assert_eq!((par.samples(), par.gram(3, 3), par.cross(3, 0)), before);
     }
     assert!(matches!(
         NormalEquations::new(n, 1).unwrap().with_threads(0),
