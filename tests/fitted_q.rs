@@ -298,6 +298,50 @@ fn samples_leave_the_window_at_the_right_decision() {
 }
 
 #[test]
+fn eviction_bins_fit_the_same_window_as_product_removal() {
+    // ε = 1 and exploratory samples kept: the decisions do not depend on the readout, so
+    // both agents see the same samples. `Sample` keeps eviction bins here (22 bins of
+    // 8·41² bytes, less than the 2 000 samples' 4·40 bytes each); `SampleLowMemory`
+    // removes by products. An off-schedule refit in the middle cuts a bin.
+    let run = |eviction| {
+        let mut env = FixedLength::new(7);
+        let config = FittedQConfig {
+            epsilon: EpsilonSchedule::constant(1.0).unwrap(),
+            learn_from_exploration: true,
+            retrain_every: 100,
+            window: 2_000,
+            eviction,
+            ..small_config(3)
+        };
+        let mut agent = FittedQ::new(config, &env).unwrap();
+        let mut rec = Recorder::default();
+        agent.run(&mut env, 3_050, &mut rec).unwrap();
+        let _ = agent.refit(&mut rec).unwrap();
+        agent.run(&mut env, 3_000, &mut rec).unwrap();
+        let windows: Vec<_> = rec
+            .refits
+            .iter()
+            .map(|r| (r.decision, r.samples, r.added, r.removed))
+            .collect();
+        (windows, agent.readout().clone())
+    };
+    let (bins, with_bins) = run(WindowEviction::Sample);
+    let (rows, with_products) = run(WindowEviction::SampleLowMemory);
+    assert_eq!(bins, rows, "the same samples at every refit");
+    assert_eq!(bins.len(), 61);
+    assert!(bins.iter().any(|&(_, _, _, removed)| removed > 0));
+    let scale = with_products
+        .weights()
+        .iter()
+        .fold(0.0f64, |m, w| m.max(w.abs()));
+    for (a, b) in with_bins.weights().iter().zip(with_products.weights()) {
+        assert!((a - b).abs() <= 1e-9 * scale, "{a} vs {b}");
+    }
+    let (a, b) = (with_bins.intercept()[0], with_products.intercept()[0]);
+    assert!((a - b).abs() <= 1e-9 * a.abs().max(1.0), "{a} vs {b}");
+}
+
+#[test]
 fn batch_eviction_drops_whole_refit_batches() {
     // ε = 0, 5-decision episodes, refits every 20 decisions, window 30. Exact eviction
     // keeps decisions ≥ now − 30; batch eviction drops a refit's batch once its oldest
