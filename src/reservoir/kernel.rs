@@ -261,7 +261,7 @@ impl SignedSlices {
         for (s, rows) in self.rows.chunks(SLICE_ROWS).enumerate() {
             let block = &self.pairs[self.slice_ptr[s]..self.slice_ptr[s + 1]];
             let mut acc = [T::ZERO; SLICE_ROWS];
-            for k in block.chunks_exact(SLICE_ROWS / 2) {
+            let mut add_k = |k: &[u32]| {
                 for q in 0..SLICE_ROWS / 2 {
                     let (lo, hi) = ((k[q] & 0xffff) as usize, (k[q] >> 16) as usize);
                     debug_assert!(lo <= limit && hi <= limit);
@@ -272,6 +272,15 @@ impl SignedSlices {
                         acc[2 * q + 1] = T::add_entry(acc[2 * q + 1], table, hi);
                     }
                 }
+            };
+            let two_ks = block.chunks_exact(SLICE_ROWS);
+            let last = two_ks.remainder();
+            for k2 in two_ks {
+                add_k(&k2[..SLICE_ROWS / 2]);
+                add_k(&k2[SLICE_ROWS / 2..]);
+            }
+            if !last.is_empty() {
+                add_k(last);
             }
             for (&r, &a) in rows.iter().zip(&acc) {
                 out[r as usize] = scale * a.into();
