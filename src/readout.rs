@@ -474,7 +474,8 @@ impl NormalEquations {
 
     /// Sets how many threads each batch product may use (default 1). A batch of k rows is
     /// split into `min(threads, k / 256)` contiguous parts, each summed sequentially on
-    /// rayon's global pool into its own buffers (≈ 1.3 MB at n = 400) and then added up:
+    /// rayon's global pool into its own buffers (≈ 1.3 MB at n = 400, plus ≈ 6.6 MB for
+    /// f32 or weighted rows) and then added up:
     /// on 2 idle cores, 50 000 rows took 0.52× and a 1 500-row slide 0.62× the
     /// single-thread time. Keep 1 when the cores are busy with other work (e.g. several
     /// runs of an experiment in parallel). For a given thread count the results are the
@@ -633,9 +634,8 @@ impl NormalEquations {
     /// # Errors
     /// [`Error::DimensionMismatch`] if `xs.len()` is not a multiple of n_features or `ys`
     /// does not have k × n_outputs values; [`Error::NotFinite`] for NaN/∞ (index into
-    /// the slice that holds it), or for finite states so large that their squares
-    /// overflow (`what` says so; index of the Gram entry). The accumulator is then
-    /// unchanged.
+    /// the slice that holds it), or for finite values so large that the batch's sums
+    /// overflow (`what` says so). The accumulator is then unchanged.
     ///
     /// ```
     /// let mut eq = resq::NormalEquations::new(2, 1)?;
@@ -829,8 +829,8 @@ impl NormalEquations {
         let rows = xs.len() / self.n_features;
         check_len("states", rows * self.n_features, xs.len())?;
         check_len("targets", rows * self.n_outputs, ys.len())?;
-        // States are checked chunk by chunk as the batch is computed (one pass over
-        // memory instead of two); nothing is mutated before that.
+        // States are checked after the products, through the Gram diagonal (no extra
+        // pass over memory); nothing is mutated before that.
         check_finite("targets", ys)?;
         if let Some(w) = weights {
             check_len("weights", rows, w.len())?;
@@ -952,6 +952,22 @@ impl NormalEquations {
         for o in 0..n_o {
             rhs[o * m..o * m + n].copy_from_slice(&cross[o * n..(o + 1) * n]);
             rhs[o * m + n] = work.target_sums[o];
+        }
+        // Every state and target is finite here, but finite values can still overflow:
+        // in a square, a state × target product, or the sum of the parts.
+        if let Some(index) = (0..m)
+            .map(|j| j * m + j)
+            .find(|&i| !gram[i].is_finite())
+            .or_else(|| {
+                (0..rhs.len())
+                    .find(|&i| !rhs[i].is_finite())
+                    .map(|i| m * m + i)
+            })
+        {
+            return Err(Error::NotFinite {
+                what: "batch sums (finite values overflow; index into the Gram matrix, then MᵀY)",
+                index,
+            });
         }
         Ok(())
     }
@@ -1458,6 +1474,11 @@ impl BatchSums {
     /// ```
     pub fn rows(&self) -> usize {
         self.rows
+    }
+
+    /// Heap memory of the sums, in bytes.
+    pub(crate) fn bytes(&self) -> usize {
+        8 * (self.gram.len() + self.rhs.len())
     }
 }
 

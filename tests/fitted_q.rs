@@ -323,10 +323,13 @@ fn eviction_bins_fit_the_same_window_as_product_removal() {
             .iter()
             .map(|r| (r.decision, r.samples, r.added, r.removed))
             .collect();
-        (windows, agent.readout().clone())
+        (windows, agent.readout().clone(), agent.kept_sums_bytes())
     };
-    let (bins, with_bins) = run(WindowEviction::Sample);
-    let (rows, with_products) = run(WindowEviction::SampleLowMemory);
+    let (bins, with_bins, kept) = run(WindowEviction::Sample);
+    let (rows, with_products, none) = run(WindowEviction::SampleLowMemory);
+    // 2 000 / 100 bins of 8·41·42 bytes (+1 cut by the off-schedule refit, possibly).
+    assert!((20..=21).contains(&(kept / (8 * 41 * 42))), "{kept} bytes");
+    assert_eq!(none, 0);
     assert_eq!(bins, rows, "the same samples at every refit");
     assert_eq!(bins.len(), 61);
     assert!(bins.iter().any(|&(_, _, _, removed)| removed > 0));

@@ -661,6 +661,10 @@ fn cached_batch_sums_slide_a_window_exactly() {
     assert_eq!(snapshot(&eq), before);
 }
 
+/// Rows per thread part in `NormalEquations` (its `MIN_PART_ROWS`): batches of twice
+/// this many rows use two threads.
+const MIN_ROWS: usize = 256;
+
 #[test]
 fn threaded_batches_agree_with_sequential_ones() {
     let mut rng = resq::seeded_rng(77);
@@ -706,8 +710,9 @@ fn threaded_batches_agree_with_sequential_ones() {
                 "{threads} threads cross({i}): {a} vs {b}"
             );
         }
-        // A NaN in a later thread's part, and another further on: the first is named,
-        // with its index in the whole batch, and nothing changes.
+        // Bad values in the last thread's part, and then also in the first: the one
+        // first in batch order is named, with its index in the whole batch, and nothing
+        // changes.
         let mut bad = xs.clone();
         bad[(rows - 10) * n + 3] = f64::INFINITY;
         bad[(rows - 1) * n] = f64::NAN;
@@ -716,7 +721,40 @@ fn threaded_batches_agree_with_sequential_ones() {
             par.add_batch(&bad, &ys),
             Err(resq::Error::NotFinite { what: "states", index }) if index == (rows - 10) * n + 3
         ));
+        bad[5 * n + 1] = f64::NAN;
+        assert!(matches!(
+            par.add_batch(&bad, &ys),
+            Err(resq::Error::NotFinite { what: "states", index }) if index == 5 * n + 1
+        ));
         assert_eq!((par.samples(), par.gram(3, 3), par.cross(3, 0)), before);
+        // Same thread count, same bits.
+        let mut again = NormalEquations::new(n, 1)
+            .unwrap()
+            .with_threads(threads)
+            .unwrap();
+        again.add_batch_weighted(&xs, &ys, &weights).unwrap();
+        for i in 0..=n {
+            for j in 0..=i {
+                assert_eq!(again.gram(i, j).to_bits(), par.gram(i, j).to_bits());
+            }
+            assert_eq!(again.cross(i, 0).to_bits(), par.cross(i, 0).to_bits());
+        }
+        // Parts whose sums are finite but whose total overflows: an error too.
+        let big = vec![6.25e152; 2 * MIN_ROWS]; // 256 squares ≈ 1.0e308 per part
+        let mut one = NormalEquations::new(1, 1)
+            .unwrap()
+            .with_threads(threads)
+            .unwrap();
+        assert!(matches!(
+            one.add_batch(&big, &vec![0.0; 2 * MIN_ROWS]),
+            Err(resq::Error::NotFinite { what, .. }) if what.contains("overflow")
+        ));
+        assert_eq!(one.samples(), 0);
+        // And a state × target product that overflows while the squares do not.
+        assert!(matches!(
+            one.add_batch(&[1e150], &[1e200]),
+            Err(resq::Error::NotFinite { what, .. }) if what.contains("overflow")
+        ));
     }
     assert!(matches!(
         NormalEquations::new(n, 1).unwrap().with_threads(0),

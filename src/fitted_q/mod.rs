@@ -204,6 +204,22 @@ impl FittedQ {
         self.config.epsilon.epsilon(self.decisions)
     }
 
+    /// Memory the window keeps in sums so that samples can leave it in O(n²): the
+    /// eviction bins of [`WindowEviction::Sample`] or the batches of
+    /// [`WindowEviction::Batch`] (0 with [`WindowEviction::SampleLowMemory`], or when the
+    /// bins would not fit; see [`WindowEviction::Sample`]). In bytes.
+    ///
+    /// ```
+    /// # let (mut agent, mut env) = resq::fitted_q::doc_agent();
+    /// agent.run(&mut env, 1_000, &mut ()).unwrap();
+    /// // The doc agent: 30 units, a refit every 100 decisions, a window of 1 000.
+    /// let per_bin = 8 * (agent.reservoir().units() + 1) * (agent.reservoir().units() + 2);
+    /// assert_eq!(agent.kept_sums_bytes(), 10 * per_bin); // one bin per 100 decisions
+    /// ```
+    pub fn kept_sums_bytes(&self) -> usize {
+        self.window.kept_sums_bytes()
+    }
+
     /// Labelled samples currently in the window.
     ///
     /// ```

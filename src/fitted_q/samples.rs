@@ -229,8 +229,8 @@ pub enum WindowEviction {
     /// decisions, aligned so that each refit of the schedule evicts whole bins, and each
     /// bin's sums are kept: a scheduled refit then removes the expired samples in
     /// O(n²) per bin instead of a rank-k product (k ≈ `retrain_every`), which halves its
-    /// cost. Memory: 8(n+1)² bytes per bin (≈ 1.3 MB at n = 400; 36 bins, 46 MB, for the
-    /// paper's window). The bins are kept only while there are at most
+    /// cost. Memory: 8(n+1)² bytes per bin (≈ 1.3 MB at n = 400; 35 bins, 45 MB, for the
+    /// paper's window; see [`FittedQ::kept_sums_bytes`](crate::FittedQ::kept_sums_bytes)). The bins are kept only while there are at most
     /// [`MAX_WINDOW_BATCHES`](crate::fitted_q::MAX_WINDOW_BATCHES) of them and they take no
     /// more memory than the window's own samples (4n bytes each); otherwise, and for
     /// refits off the schedule, the expired samples are removed by a rank-k product, as
@@ -238,10 +238,6 @@ pub enum WindowEviction {
     /// only the rounding differs.
     #[default]
     Sample,
-    /// The same exact window as [`Sample`](Self::Sample), without the bins' memory: every
-    /// refit removes the expired samples by a rank-k product (k ≈ `retrain_every`), about
-    /// twice the cost of a scheduled refit with `Sample`.
-    SampleLowMemory,
     /// Samples leave in the batches they were added in (one batch per refit), once the
     /// batch's oldest sample is more than `window` decisions old. Refits then use the
     /// samples of the last `window − retrain_every − episode length` to `window`
@@ -249,6 +245,10 @@ pub enum WindowEviction {
     /// O(n²) and leaves no rounding residue beyond ε². The cost of a scheduled refit with
     /// `Sample`, for any refit timing.
     Batch,
+    /// The same exact window as [`Sample`](Self::Sample), without the bins' memory: every
+    /// refit removes the expired samples by a rank-k product (k ≈ `retrain_every`), about
+    /// twice the cost of a scheduled refit with `Sample`.
+    SampleLowMemory,
 }
 
 /// Accumulated rows whose sums are kept, so that they leave the accumulator in O(n²).
@@ -278,7 +278,7 @@ impl Removal {
             WindowEviction::Batch => Removal::Batches,
             WindowEviction::SampleLowMemory => Removal::Rows,
             WindowEviction::Sample => {
-                let bins = window.div_ceil(retrain_every).saturating_add(2);
+                let bins = window.div_ceil(retrain_every).saturating_add(1);
                 let m = units as u128 + 1;
                 let bin_bytes = 8 * m * m;
                 let sample_bytes = 4 * units as u128 * u128::from(window);
@@ -364,6 +364,11 @@ impl SampleWindow {
     pub(crate) fn pending_rows(&self) -> (&[f32], &[f64]) {
         let a = self.accumulated;
         (&self.states[a * self.units..], &self.targets[a..])
+    }
+
+    /// Memory of the kept sums (bins or batches), in bytes.
+    pub(crate) fn kept_sums_bytes(&self) -> usize {
+        self.groups.iter().map(|g| g.sums.bytes()).sum()
     }
 
     fn rows(&self, rows: std::ops::Range<usize>) -> (&[f32], &[f64]) {
@@ -750,8 +755,8 @@ mod tests {
                 offset: 500
             }
         );
-        // 36 bins of 8·401² bytes would outweigh 50 000 samples of 4·2 000 bytes... at
-        // n = 2 000 (32 MB per bin, 1.15 GB against 400 MB): no bins.
+        // At n = 2 000, 35 bins of 8·2 001² bytes (1.1 GB) would outweigh 50 000 samples
+        // of 4·2 000 bytes (400 MB): no bins.
         assert_eq!(
             Removal::new(WindowEviction::Sample, 2_000, 50_000, 1_500),
             Removal::Rows
