@@ -408,8 +408,9 @@ const MIN_PART_ROWS: usize = 256;
 /// zero the sums are reset to exact zeros.
 ///
 /// **Bad input** (wrong lengths, NaN/∞, negative weights, removing more samples than
-/// were added) returns a typed [`Error`] and leaves the accumulator unchanged: every
-/// check runs before anything is mutated.
+/// were added, finite values so large that the sums would overflow) returns a typed
+/// [`Error`] and leaves the accumulator unchanged: every check runs before anything is
+/// mutated.
 ///
 /// ```
 /// use resq::{NormalEquations, Ridge};
@@ -714,7 +715,8 @@ impl NormalEquations {
     /// Adds everything accumulated in `other` (e.g. built on another thread). O(n²).
     ///
     /// # Errors
-    /// [`Error::DimensionMismatch`] if the sizes differ; `self` is then unchanged.
+    /// [`Error::DimensionMismatch`] if the sizes differ, [`Error::NotFinite`] if the sums
+    /// would overflow; `self` is then unchanged.
     ///
     /// ```
     /// let mut a = resq::NormalEquations::new(1, 1)?;
@@ -729,6 +731,12 @@ impl NormalEquations {
         check_len("merged n_features", self.n_features, other.n_features)?;
         check_len("merged n_outputs", self.n_outputs, other.n_outputs)?;
         let m = self.n_features + 1;
+        let value = |sums: &CompensatedSums| {
+            (0..sums.hi.len())
+                .map(|i| sums.value(i))
+                .collect::<Vec<_>>()
+        };
+        self.check_fold_is_finite(&value(&other.gram), &value(&other.rhs), 1.0)?;
         for j in 0..m {
             self.gram.fold_compensated(j * m + j, &other.gram, m - j);
         }
@@ -882,6 +890,7 @@ impl NormalEquations {
             return Ok(());
         }
         self.compute_batch(&batch)?;
+        self.check_fold_is_finite(&self.work.gram, &self.work.rhs, sign)?;
         let work = std::mem::take(&mut self.work);
         self.fold_sums(&work.gram, &work.rhs, batch.rows, sign);
         self.work = work;
@@ -1036,8 +1045,9 @@ impl NormalEquations {
     /// Adds a batch from its precomputed sums. O((n+1)²).
     ///
     /// # Errors
-    /// [`Error::DimensionMismatch`] if the sums were computed for other sizes; the
-    /// accumulator is then unchanged.
+    /// [`Error::DimensionMismatch`] if the sums were computed for other sizes,
+    /// [`Error::NotFinite`] if the running sums would overflow; the accumulator is then
+    /// unchanged.
     ///
     /// ```
     /// let mut eq = resq::NormalEquations::new(1, 1)?;
@@ -1048,6 +1058,7 @@ impl NormalEquations {
     /// ```
     pub fn add_sums(&mut self, sums: &BatchSums) -> Result<()> {
         self.check_sums(sums)?;
+        self.check_fold_is_finite(&sums.gram, &sums.rhs, 1.0)?;
         self.fold_sums(&sums.gram, &sums.rhs, sums.rows, 1.0);
         Ok(())
     }
@@ -1074,8 +1085,36 @@ impl NormalEquations {
                 available: self.samples,
             });
         }
+        self.check_fold_is_finite(&sums.gram, &sums.rhs, -1.0)?;
         self.fold_sums(&sums.gram, &sums.rhs, sums.rows, -1.0);
         Ok(())
+    }
+
+    /// Checks that folding `sign ·` (gram, rhs) keeps the running sums finite: their
+    /// Gram diagonal (which bounds every other Gram entry) and `MᵀY`. O(n · n_o).
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`] naming the running sums (index into the Gram matrix, then
+    /// `MᵀY`); nothing is changed.
+    fn check_fold_is_finite(&self, gram: &[f64], rhs: &[f64], sign: f64) -> Result<()> {
+        let m = self.n_features + 1;
+        let stays_finite =
+            |sums: &CompensatedSums, i: usize, v: f64| (sums.value(i) + sign * v).is_finite();
+        let bad_diagonal = (0..m)
+            .map(|j| j * m + j)
+            .find(|&i| !stays_finite(&self.gram, i, gram[i]));
+        let bad = bad_diagonal.or_else(|| {
+            (0..rhs.len())
+                .find(|&i| !stays_finite(&self.rhs, i, rhs[i]))
+                .map(|i| m * m + i)
+        });
+        match bad {
+            Some(index) => Err(Error::NotFinite {
+                what: "running sums (they would overflow; index into the Gram matrix, then MᵀY)",
+                index,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// Adds (`sign = 1`) or removes (`sign = −1`) a batch both here and in `kept`, the
@@ -1097,6 +1136,7 @@ impl NormalEquations {
                 available: kept.rows,
             });
         }
+        self.check_fold_is_finite(&sums.gram, &sums.rhs, sign)?;
         let m = self.n_features + 1;
         for j in 0..m {
             let col = j * m + j..(j + 1) * m;

@@ -750,6 +750,21 @@ fn threaded_batches_agree_with_sequential_ones() {
             Err(resq::Error::NotFinite { what, .. }) if what.contains("overflow")
         ));
         assert_eq!(one.samples(), 0);
+        // Batches that are each fine but whose running sums would overflow: refused, by
+        // adding, by kept sums and by merging, and the accumulator keeps its one row.
+        let mut full = NormalEquations::new(1, 1).unwrap();
+        full.add(&[1e154], &[0.0]).unwrap();
+        let overflow = |r: resq::Result<()>| {
+            assert!(
+                matches!(r, Err(resq::Error::NotFinite { what, index: 0 }) if what.contains("running sums")),
+                "{r:?}"
+            )
+        };
+        overflow(full.add(&[1e154], &[0.0]));
+        let sums = full.batch_sums(&[1e154], &[0.0]).unwrap();
+        overflow(full.add_sums(&sums));
+        overflow(full.merge(&full.clone()));
+        assert_eq!((full.samples(), full.gram(0, 0)), (1, 1e308));
         // And a state × target product that overflows while the squares do not.
         assert!(matches!(
             one.add_batch(&[1e150], &[1e200]),
