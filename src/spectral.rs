@@ -16,7 +16,7 @@
 //! assert!((rho - 2.0).abs() < 1e-10);
 //! ```
 
-use crate::simd::dot;
+use crate::simd::{axpy, dot};
 use crate::{Error, Result};
 use faer::c64;
 
@@ -542,7 +542,7 @@ impl KrylovSchur {
         }
         for c in 0..columns {
             let h = self.pass[c];
-            axpy_neg(&mut self.work, h, &self.v[c * n..(c + 1) * n]);
+            axpy(&mut self.work, -h, &self.v[c * n..(c + 1) * n]);
             self.coeffs[c] += h;
         }
     }
@@ -602,7 +602,7 @@ impl KrylovSchur {
             for _ in 0..2 {
                 for q in &z {
                     let h = dot(q, &col);
-                    axpy_neg(&mut col, h, q);
+                    axpy(&mut col, -h, q);
                 }
             }
             let norm = dot(&col, &col).sqrt();
@@ -639,7 +639,7 @@ impl KrylovSchur {
             let out = &mut new_v[c * n..(c + 1) * n];
             for (l, &ql) in q.iter().enumerate() {
                 if ql != 0.0 {
-                    axpy_neg(out, -ql, &self.v[l * n..(l + 1) * n]);
+                    axpy(out, ql, &self.v[l * n..(l + 1) * n]);
                 }
             }
         }
@@ -660,11 +660,6 @@ impl KrylovSchur {
         }
         kk
     }
-}
-
-/// `y −= a x`.
-fn axpy_neg(y: &mut [f64], a: f64, x: &[f64]) {
-    crate::simd::axpy(y, -a, x);
 }
 
 /// Deterministic values in [−1, 1) from splitmix64.

@@ -820,49 +820,6 @@ mod serde_tests {
     }
 }
 
-/// Tuning aid, not a check: `cargo test --test reservoir tune -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn tune_arnoldi() {
-    for (units, density) in [(10_000, 0.01)] {
-        let r = ReservoirConfig {
-            density,
-            spectral_radius: 0.0,
-            ..small(units, 1)
-        }
-        .build(&mut seeded_rng(1))
-        .unwrap();
-        let _ = r;
-        let w = resq::init::random_sparse(
-            units,
-            units,
-            density,
-            &WeightDistribution::paper_recurrent(),
-            &mut seeded_rng(1),
-            &mut seeded_rng(2),
-        );
-        if units <= 500 {
-            let t = std::time::Instant::now();
-            let d = spectral::dense_radius(units, &w.to_dense(), 0.0);
-            println!("n={units} dense {d:?} in {:?}", t.elapsed());
-        }
-        for (basis, kept) in [(40, 15), (60, 20)] {
-            let t = std::time::Instant::now();
-            let o = ArnoldiOptions {
-                basis,
-                kept,
-                ..ArnoldiOptions::default()
-            };
-            let rep = spectral::arnoldi(units, |x, y| w.mul_vec(x, y), &o);
-            println!(
-                "n={units} m={basis} k={kept}: {:?} in {:?}",
-                rep,
-                t.elapsed()
-            );
-        }
-    }
-}
-
 /// Timing aid, not a check: `cargo test --test reservoir build_timing -- --ignored
 /// --nocapture` (env `TIMING_UNITS=400` for one size, `TIMING_SWEEP=1` for more bases).
 #[test]

@@ -229,7 +229,7 @@ pub enum WindowEviction {
     /// decisions, aligned so that each refit of the schedule evicts whole bins, and each
     /// bin's sums are kept: a scheduled refit then removes the expired samples in
     /// O(n²) per bin instead of a rank-k product (k ≈ `retrain_every`), which halves its
-    /// cost. Memory: 8(n+1)² bytes per bin (≈ 1.3 MB at n = 400; 35 bins, 45 MB, for the
+    /// cost. Memory: 8(n+1)² bytes per bin (≈ 1.3 MB at n = 400; 34 bins, 43.8 MB measured, for the
     /// paper's window; see [`FittedQ::kept_sums_bytes`](crate::FittedQ::kept_sums_bytes)). The bins are kept only while there are at most
     /// [`MAX_WINDOW_BATCHES`](crate::fitted_q::MAX_WINDOW_BATCHES) of them and they take no
     /// more memory than the window's own samples (4n bytes each); otherwise, and for

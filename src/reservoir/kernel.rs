@@ -11,7 +11,6 @@
 
 use super::{Activation, WeightStorage};
 use crate::init::Csr;
-pub(crate) use crate::simd::axpy;
 use crate::simd::simd_dispatch;
 
 /// How the recurrent weights are laid out for the product `W x`.
@@ -603,6 +602,7 @@ fn exp_m1_negative(y: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::simd::axpy;
 
     #[test]
     fn fast_tanh_error_bound_holds_on_a_dense_grid() {

@@ -620,7 +620,7 @@ impl Reservoir {
     }
 
     fn add_input_column(&self, pre: &mut [f64], c: usize, u: f64, n: usize) {
-        kernel::axpy(pre, u, &self.w_in_columns[c * n..(c + 1) * n]);
+        crate::simd::axpy(pre, u, &self.w_in_columns[c * n..(c + 1) * n]);
     }
 
     /// Drives the reservoir from x = 0 through `inputs` (row-major T × inputs) and returns
