@@ -406,6 +406,81 @@ fn candidates_equal_separate_steps() {
 }
 
 #[test]
+fn relabelled_units_follow_the_original_dynamics_permuted() {
+    let (n, m) = (120, 6);
+    let r = small(n, m).build(&mut seeded_rng(21)).unwrap();
+    let g = r.with_unreached_units_first(&[4, 5]).unwrap();
+    let reached = |w_in: &[f64], i: usize| w_in[i * m + 4] != 0.0 || w_in[i * m + 5] != 0.0;
+    // Recover the permutation from the original: unreached units first, each group in order.
+    let mut order: Vec<usize> = (0..n).filter(|&i| !reached(r.input_weights(), i)).collect();
+    let unreached = order.len();
+    order.extend((0..n).filter(|&i| reached(r.input_weights(), i)));
+    assert!(unreached > 0 && unreached < n);
+    assert!((0..n).all(|i| reached(g.input_weights(), i) == (i >= unreached)));
+    let (w, wg) = (r.weights_dense(), g.weights_dense());
+    for (i, &oi) in order.iter().enumerate() {
+        assert_eq!(g.bias()[i], r.bias()[oi]);
+        assert_eq!(
+            g.input_weights()[i * m..(i + 1) * m],
+            r.input_weights()[oi * m..(oi + 1) * m]
+        );
+        for (j, &oj) in order.iter().enumerate() {
+            assert_eq!(wg[i * n + j], w[oi * n + oj], "W[{i}, {j}]");
+        }
+    }
+    assert_eq!(g.spectral_radius(), r.spectral_radius());
+    assert_eq!(g.layout(), r.layout());
+    // Same trajectory up to the permutation (and the rounding of the f32 product).
+    let inputs = bounded_inputs(200, m, 22);
+    let (a, b) = (r.run(&inputs).unwrap(), g.run(&inputs).unwrap());
+    for (sa, sb) in a.chunks(n).zip(b.chunks(n)) {
+        for (i, &oi) in order.iter().enumerate() {
+            assert!(
+                (sb[i] - sa[oi]).abs() < 1e-5,
+                "unit {i}: {} vs {}",
+                sb[i],
+                sa[oi]
+            );
+        }
+    }
+    assert!(matches!(
+        r.with_unreached_units_first(&[6]),
+        Err(Error::InvalidParameter { name: "inputs", .. })
+    ));
+}
+
+#[test]
+fn candidates_sharing_unreached_units_equal_candidates_one_at_a_time_bit_for_bit() {
+    // With unreached units first, candidates copy those units from the first candidate
+    // instead of computing them; computed one at a time, nothing is shared.
+    let r = small(300, 10).build(&mut seeded_rng(23)).unwrap();
+    for (varied, alternatives) in [
+        (vec![9], vec![-1.0, 0.0, 1.0, 0.25]),
+        (vec![8, 9], vec![1.0, 0.0, 0.0, 1.0, 0.0, 0.0, -1.0, 0.5]),
+    ] {
+        let g = r.with_unreached_units_first(&varied).unwrap();
+        let mut x = g.zero_state();
+        for u in bounded_inputs(40, 10, 24).chunks(10) {
+            g.step(&mut x, u).unwrap();
+        }
+        let base = bounded_inputs(1, 10, 25);
+        let mut together = Candidates::new();
+        g.candidates(&x, &base, &varied, &alternatives, &mut together)
+            .unwrap();
+        let mut alone = Candidates::new();
+        for (i, values) in alternatives.chunks(varied.len()).enumerate() {
+            g.candidates(&x, &base, &varied, values, &mut alone)
+                .unwrap();
+            assert_eq!(
+                together.state(i),
+                alone.state(0),
+                "candidate {i} of {varied:?}"
+            );
+        }
+    }
+}
+
+#[test]
 fn states_stay_in_the_unit_cube_over_1e5_steps() {
     let r = ReservoirConfig::paper().build(&mut seeded_rng(10)).unwrap();
     let inputs = bounded_inputs(100_000, 10, 3);

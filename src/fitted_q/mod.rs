@@ -112,6 +112,10 @@ impl FittedQ {
             .reservoir
             .build(&mut stream(config.seed, RESERVOIR_STREAM))?;
         check_env_fits(&reservoir, &config.actions, env)?;
+        // The units the action inputs do not reach first: every candidate of a decision
+        // shares their next state, so it is computed once.
+        let action_inputs = env.observation_dim()..reservoir.inputs();
+        let reservoir = reservoir.with_unreached_units_first(&action_inputs.collect::<Vec<_>>())?;
         let units = reservoir.units();
         Ok(FittedQ {
             readout: Readout::zeros(units, 1),
@@ -144,7 +148,9 @@ impl FittedQ {
         &self.config
     }
 
-    /// The critic's reservoir.
+    /// The critic's reservoir: the one `config.reservoir` builds from the seed, with its
+    /// units relabelled by [`Reservoir::with_unreached_units_first`] for the action inputs
+    /// (an equivalent network whose decisions compute fewer units).
     ///
     /// ```
     /// # let (agent, _) = resq::fitted_q::doc_agent();

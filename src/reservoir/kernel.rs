@@ -382,7 +382,7 @@ simd_dispatch! {
 #[inline(always)]
 fn affine_portable(pre: &mut [f64], bias: &[f64], columns: &[f64], input: &[f64], skip: &[usize]) {
     // Up to GROUP active columns per pass over `pre`, so the pass needs no allocation.
-    const GROUP: usize = 8;
+    const GROUP: usize = 16;
     let n = pre.len();
     let mut group: [(&[f64], f64); GROUP] = [(&[], 0.0); GROUP];
     let (mut len, mut bias) = (0, Some(bias));
@@ -401,32 +401,17 @@ fn affine_portable(pre: &mut [f64], bias: &[f64], columns: &[f64], input: &[f64]
     }
 }
 
-/// `pre ← (pre + bias) + Σ_j u_j · column_j`, eight rows at a time in registers (the last
-/// n mod 8 rows one by one, with the same operations).
+/// `pre ← (pre + bias) + Σ_j u_j · column_j`, row by row in that order. Blocks of
+/// `BLOCK_ROWS` rows stay in registers while every column is added, so the column loop
+/// runs once per block and the block's independent sums hide the multiply–add latency;
+/// the remaining rows go eight at a time, then one by one, with the same operations.
 #[inline(always)]
 fn add_columns(pre: &mut [f64], bias: Option<&[f64]>, group: &[(&[f64], f64)]) {
-    const LANES: usize = 8;
-    let full = pre.len() / LANES * LANES;
-    let (head, tail) = pre.split_at_mut(full);
-    for (k, rows) in head.as_chunks_mut::<LANES>().0.iter_mut().enumerate() {
-        let start = k * LANES;
-        let mut acc = *rows;
-        if let Some(b) = bias {
-            let b: &[f64; LANES] = b[start..start + LANES].try_into().unwrap();
-            for l in 0..LANES {
-                acc[l] += b[l];
-            }
-        }
-        for &(column, u) in group {
-            let c: &[f64; LANES] = column[start..start + LANES].try_into().unwrap();
-            for l in 0..LANES {
-                acc[l] = c[l].mul_add(u, acc[l]);
-            }
-        }
-        *rows = acc;
-    }
-    for (i, p) in tail.iter_mut().enumerate() {
-        let row = full + i;
+    let blocked = add_column_blocks::<BLOCK_ROWS>(pre, 0, bias, group);
+    let chunked = add_column_blocks::<8>(&mut pre[blocked..], blocked, bias, group);
+    let done = blocked + chunked;
+    for (i, p) in pre[done..].iter_mut().enumerate() {
+        let row = done + i;
         let mut a = *p;
         if let Some(b) = bias {
             a += b[row];
@@ -436,6 +421,39 @@ fn add_columns(pre: &mut [f64], bias: Option<&[f64]>, group: &[(&[f64], f64)]) {
         }
         *p = a;
     }
+}
+
+/// Rows per register block of [`add_columns`]: four AVX-512 (eight AVX2) registers.
+const BLOCK_ROWS: usize = 32;
+
+/// [`add_columns`] on the whole `L`-row blocks of `pre`, whose first row is row `offset`
+/// of `bias` and the columns; returns how many rows it did.
+#[inline(always)]
+fn add_column_blocks<const L: usize>(
+    pre: &mut [f64],
+    offset: usize,
+    bias: Option<&[f64]>,
+    group: &[(&[f64], f64)],
+) -> usize {
+    let (blocks, _) = pre.as_chunks_mut::<L>();
+    for (k, rows) in blocks.iter_mut().enumerate() {
+        let start = offset + k * L;
+        let mut acc = *rows;
+        if let Some(b) = bias {
+            let b: &[f64; L] = b[start..start + L].try_into().unwrap();
+            for l in 0..L {
+                acc[l] += b[l];
+            }
+        }
+        for &(column, u) in group {
+            let c: &[f64; L] = column[start..start + L].try_into().unwrap();
+            for l in 0..L {
+                acc[l] = c[l].mul_add(u, acc[l]);
+            }
+        }
+        *rows = acc;
+    }
+    blocks.len() * L
 }
 
 /// `x ← (1 − α) x + α f(pre)`: the activation and the leak of a step in one pass.

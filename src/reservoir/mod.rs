@@ -415,7 +415,14 @@ pub struct Reservoir {
     /// ρ((1−α)I + αW), computed on first use (it costs a second eigenvalue run).
     effective_rho: std::sync::OnceLock<f64>,
     kernel: Kernel,
+    /// Per input, how many leading units its W_in column does not reach: candidates that
+    /// vary only such inputs share those units' next state.
+    unreached_prefix: Vec<usize>,
 }
+
+/// Candidates share a prefix of units only when it is at least this long (a shorter one
+/// saves less than the bookkeeping costs).
+const MIN_SHARED_PREFIX: usize = 16;
 
 impl Reservoir {
     fn assemble(
@@ -427,8 +434,12 @@ impl Reservoir {
         effective_rho: Option<f64>,
     ) -> Self {
         let (n, m) = (config.units, config.inputs);
-        let w_in_columns = (0..m * n).map(|k| w_in[(k % n) * m + k / n]).collect();
+        let w_in_columns: Vec<f64> = (0..m * n).map(|k| w_in[(k % n) * m + k / n]).collect();
         let kernel = Kernel::new(&w, config.storage);
+        let unreached_prefix = w_in_columns
+            .chunks_exact(n.max(1))
+            .map(|column| column.iter().take_while(|&&v| v == 0.0).count())
+            .collect();
         Self {
             config,
             w,
@@ -440,7 +451,87 @@ impl Reservoir {
                 .map(std::sync::OnceLock::from)
                 .unwrap_or_default(),
             kernel,
+            unreached_prefix,
         }
+    }
+
+    /// The same network with its units relabelled: first those that none of `inputs`
+    /// reaches (W_in is 0 there), then the others, each group in its original order.
+    ///
+    /// The dynamics are those of the original up to this permutation of the state (and
+    /// rounding: W's rows are summed in the new column order). What it is for:
+    /// [`candidates`](Self::candidates) varying only some of `inputs` gives the units
+    /// they do not reach the same next state in every candidate, so it computes them
+    /// once. With the paper's W_in (half zeros), three candidates then cost two full
+    /// passes of the activation instead of three. [`FittedQ`](crate::FittedQ) relabels its
+    /// reservoir this way for its action inputs.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] (`inputs`) for an index ≥ the input dimension.
+    ///
+    /// ```
+    /// use resq::{ReservoirConfig, seeded_rng};
+    /// let r = ReservoirConfig { units: 50, inputs: 3, ..ReservoirConfig::paper() }.build(&mut seeded_rng(0))?;
+    /// let g = r.with_unreached_units_first(&[2])?;
+    /// let reached: Vec<bool> = g.input_weights().chunks(3).map(|row| row[2] != 0.0).collect();
+    /// // Unreached units first, then the reached ones.
+    /// assert!(reached.windows(2).all(|w| w[0] <= w[1]));
+    /// assert_eq!(g.spectral_radius(), r.spectral_radius());
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn with_unreached_units_first(&self, inputs: &[usize]) -> Result<Reservoir> {
+        let (n, m) = (self.units(), self.inputs());
+        if let Some(&c) = inputs.iter().find(|&&c| c >= m) {
+            return Err(Error::InvalidParameter {
+                name: "inputs",
+                value: c.to_string(),
+                expected: "input indices < inputs",
+            });
+        }
+        let reached = |r: usize| inputs.iter().any(|&c| self.w_in[r * m + c] != 0.0);
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by_key(|&r| reached(r)); // stable: each group keeps its order
+        let mut new_index = vec![0u32; n];
+        for (i, &r) in order.iter().enumerate() {
+            new_index[r] = i as u32;
+        }
+        let mut w = Csr {
+            rows: n,
+            cols: n,
+            row_ptr: Vec::with_capacity(n + 1),
+            col_idx: Vec::with_capacity(self.w.nnz()),
+            values: Vec::with_capacity(self.w.nnz()),
+        };
+        w.row_ptr.push(0);
+        let mut row: Vec<(u32, f64)> = Vec::new();
+        for &r in &order {
+            let entries = self.w.row_ptr[r]..self.w.row_ptr[r + 1];
+            row.clear();
+            row.extend(
+                self.w.col_idx[entries.clone()]
+                    .iter()
+                    .map(|&c| new_index[c as usize])
+                    .zip(self.w.values[entries].iter().copied()),
+            );
+            row.sort_unstable_by_key(|&(c, _)| c);
+            w.col_idx.extend(row.iter().map(|&(c, _)| c));
+            w.values.extend(row.iter().map(|&(_, v)| v));
+            w.row_ptr.push(w.col_idx.len());
+        }
+        let w_in = order
+            .iter()
+            .flat_map(|&r| self.w_in[r * m..(r + 1) * m].iter().copied())
+            .collect();
+        let bias = order.iter().map(|&r| self.bias[r]).collect();
+        // A permutation is a similarity transform: both radii are unchanged.
+        Ok(Reservoir::assemble(
+            self.config.clone(),
+            w,
+            w_in,
+            bias,
+            self.rho,
+            self.effective_rho.get().copied(),
+        ))
     }
 
     /// The configuration it was built from.
@@ -619,10 +710,6 @@ impl Reservoir {
         kernel::activate_leak_in_place(x, pre, self.config.leak_rate, self.config.activation);
     }
 
-    fn add_input_column(&self, pre: &mut [f64], c: usize, u: f64, n: usize) {
-        crate::simd::axpy(pre, u, &self.w_in_columns[c * n..(c + 1) * n]);
-    }
-
     /// Drives the reservoir from x = 0 through `inputs` (row-major T × inputs) and returns
     /// the T states after each input (row-major T × units). O(T · (nnz(W) + n · inputs)).
     ///
@@ -658,7 +745,10 @@ impl Reservoir {
     /// k × `varied.len()`). `W x + Σ_{c ∉ varied} W_in[:, c] u_c + b` is computed once; each
     /// candidate then adds only its varied columns, the activation and the leak.
     /// Cost: O(nnz(W) + n · inputs + k · n · (varied.len() + 1)); allocation-free after the
-    /// first call with a given `out`. Results equal separate steps up to rounding (the
+    /// first call with a given `out`. Leading units that no varied input reaches (at least
+    /// 16 of them, as [`with_unreached_units_first`](Self::with_unreached_units_first)
+    /// arranges) have the same next state in every candidate: they are computed once and
+    /// copied, with the same bits. Results equal separate steps up to rounding (the
     /// input terms are summed in another order: differences ≈ 1e-16).
     ///
     /// # Errors
@@ -767,33 +857,96 @@ impl Reservoir {
             base_input,
             varied,
         );
+        if count == 0 {
+            return;
+        }
+        let shared_prefix = self.shared_prefix(varied, alternatives);
+        let (first, others) = out.states.split_at_mut(n);
+        let x = state.as_slice();
+        let rows = 0..n;
+        self.candidate(
+            x,
+            &out.shared,
+            varied,
+            &alternatives[..varied.len()],
+            rows,
+            &mut out.pre,
+            first,
+        );
+        let rows = shared_prefix..n;
+        for (target, values) in others
+            .chunks_exact_mut(n)
+            .zip(alternatives.chunks_exact(varied.len()).skip(1))
+        {
+            // Same bits as computing them: 0 · u + s = s for finite u, as the shared
+            // pre-activation s is never −0 (every sum starts from +0, and in round-to-
+            // nearest a sum is −0 only if all its terms are).
+            target[..shared_prefix].copy_from_slice(&first[..shared_prefix]);
+            self.candidate(
+                x,
+                &out.shared,
+                varied,
+                values,
+                rows.clone(),
+                &mut out.pre,
+                target,
+            );
+        }
+    }
+
+    /// How many leading units every candidate shares: those the varied inputs do not
+    /// reach, if that is worth it; 0 if not, or if an alternative is not finite (so that
+    /// NaN propagates into every unit as it would without sharing).
+    fn shared_prefix(&self, varied: &[usize], alternatives: &[f64]) -> usize {
+        let prefix = varied
+            .iter()
+            .map(|&c| self.unreached_prefix[c])
+            .min()
+            .unwrap_or(0);
+        let worth_it = prefix >= MIN_SHARED_PREFIX && alternatives.len() > varied.len();
+        if worth_it && alternatives.iter().all(|u| u.is_finite()) {
+            prefix
+        } else {
+            0
+        }
+    }
+
+    /// One candidate's next state on `rows`, into `target[rows]`: `shared` plus the varied
+    /// columns times `values`, activated and leaked from `x`.
+    #[allow(clippy::too_many_arguments)]
+    fn candidate(
+        &self,
+        x: &[f64],
+        shared: &[f64],
+        varied: &[usize],
+        values: &[f64],
+        rows: std::ops::Range<usize>,
+        pre: &mut [f64],
+        target: &mut [f64],
+    ) {
+        let n = x.len();
         let (alpha, activation) = (self.config.leak_rate, self.config.activation);
-        for (i, values) in alternatives.chunks_exact(varied.len()).enumerate() {
-            let target = &mut out.states[i * n..(i + 1) * n];
-            let x = state.as_slice();
-            match (varied, values) {
-                (&[c], &[u]) => {
-                    let column = &self.w_in_columns[c * n..(c + 1) * n];
-                    kernel::candidate_with_column(
-                        x,
-                        &out.shared,
-                        column,
-                        u,
-                        alpha,
-                        activation,
-                        target,
-                    );
-                }
-                _ => {
-                    out.pre.copy_from_slice(&out.shared);
-                    for (&c, &u) in varied.iter().zip(values) {
-                        if u != 0.0 {
-                            self.add_input_column(&mut out.pre, c, u, n);
-                        }
+        let (x, shared, target) = (
+            &x[rows.clone()],
+            &shared[rows.clone()],
+            &mut target[rows.clone()],
+        );
+        match (varied, values) {
+            (&[c], &[u]) => {
+                let column = &self.w_in_columns[c * n..(c + 1) * n][rows];
+                kernel::candidate_with_column(x, shared, column, u, alpha, activation, target);
+            }
+            _ => {
+                let pre = &mut pre[rows.clone()];
+                pre.copy_from_slice(shared);
+                for (&c, &u) in varied.iter().zip(values) {
+                    if u != 0.0 {
+                        let column = &self.w_in_columns[c * n..(c + 1) * n][rows.clone()];
+                        crate::simd::axpy(pre, u, column);
                     }
-                    target.copy_from_slice(x);
-                    kernel::activate_leak_in_place(target, &out.pre, alpha, activation);
                 }
+                target.copy_from_slice(x);
+                kernel::activate_leak_in_place(target, pre, alpha, activation);
             }
         }
     }
@@ -1021,5 +1174,26 @@ impl Candidates {
     /// ```
     pub fn commit(&self, i: usize, state: &mut State) {
         state.as_mut_slice().copy_from_slice(self.state(i));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_paper_agent_reservoir_shares_half_its_units_across_candidates() {
+        let r = ReservoirConfig::paper()
+            .build(&mut crate::seeded_rng(3))
+            .unwrap();
+        let action = [r.inputs() - 1];
+        assert!(r.shared_prefix(&action, &[-1.0, 0.0, 1.0]) < MIN_SHARED_PREFIX);
+        let g = r.with_unreached_units_first(&action).unwrap();
+        let shared = g.shared_prefix(&action, &[-1.0, 0.0, 1.0]);
+        // W_in is half zeros: about 200 of 400 units.
+        assert!((150..250).contains(&shared), "{shared}");
+        // Nothing to share with one candidate, or with a NaN alternative.
+        assert_eq!(g.shared_prefix(&action, &[1.0]), 0);
+        assert_eq!(g.shared_prefix(&action, &[1.0, f64::NAN]), 0);
     }
 }
