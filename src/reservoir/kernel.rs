@@ -9,6 +9,7 @@
 //! with hardware FMA) give the same bits as the portable code, everywhere; only speed
 //! differs (without hardware FMA, `mul_add` is a slower software routine).
 
+use super::windows::SignedWindows;
 use super::{Activation, WeightStorage};
 use crate::init::Csr;
 use crate::simd::simd_dispatch;
@@ -49,6 +50,8 @@ pub(crate) enum Kernel {
     Signed {
         scale: f64,
         slices: SignedSlices,
+        /// The same W for the AVX-512 product, when the CPU has it.
+        windows: Option<SignedWindows>,
     },
     Sparse {
         row_ptr: Vec<usize>,
@@ -90,6 +93,7 @@ impl Kernel {
             Some(scale) if 2 * n < 1 << 16 => Self::Signed {
                 scale,
                 slices: SignedSlices::new(w),
+                windows: SignedWindows::for_this_cpu(w),
             },
             _ => Self::Sparse {
                 row_ptr: w.row_ptr.clone(),
@@ -112,7 +116,12 @@ impl Kernel {
     pub(crate) fn product(&self, x: &[f64], table: &mut Vec<f32>, out: &mut [f64]) {
         match self {
             Self::Zero => out.fill(0.0),
-            Self::Signed { scale, slices } => slices.mul_vec(*scale, x, table, out),
+            Self::Signed {
+                scale,
+                windows: Some(windows),
+                ..
+            } => windows.product(*scale, x, table, out),
+            Self::Signed { scale, slices, .. } => slices.mul_vec(*scale, x, table, out),
             Self::Sparse { row_ptr, col, val } => {
                 fill_f32(table, x);
                 for (r, o) in out.iter_mut().enumerate() {
@@ -697,6 +706,66 @@ mod tests {
         dense_portable(&w, n, &x, &mut a);
         dense_product(&w, n, &x, &mut b);
         assert_eq!(a, b);
+    }
+
+    #[test]
+    fn the_avx512_windows_give_the_scalar_slices_bits() {
+        use crate::init::{WeightDistribution, random_sparse};
+        let cpu_has_avx512 = cfg!(target_arch = "x86_64") && {
+            #[cfg(target_arch = "x86_64")]
+            let has = std::arch::is_x86_feature_detected!("avx512f");
+            #[cfg(not(target_arch = "x86_64"))]
+            let has = false;
+            has
+        };
+        // Sizes around the window (31) and slice (16) widths, up to full density (31
+        // entries of a row in one window).
+        for (n, density) in [
+            (1, 1.0),
+            (17, 0.5),
+            (31, 1.0),
+            (64, 0.2),
+            (400, 0.1),
+            (1000, 0.1),
+        ] {
+            let w = random_sparse(
+                n,
+                n,
+                density,
+                &WeightDistribution::paper_recurrent(),
+                &mut crate::seeded_rng(n as u64),
+                &mut crate::seeded_rng(7),
+            );
+            let windows = SignedWindows::for_this_cpu(&w);
+            if !cpu_has_avx512 {
+                assert!(windows.is_none());
+                eprintln!("no AVX-512F on this CPU: only the scalar product is in use");
+                return;
+            }
+            // Every size here is dense enough per window for the cost model to pick it.
+            let windows = windows.expect("windows chosen for this density");
+            let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.77).sin() * 0.9).collect();
+            let (mut scalar, mut permuted) = (vec![0.0; n], vec![0.0; n]);
+            SignedSlices::new(&w).mul_vec::<f32>(0.3, &x, &mut Vec::new(), &mut scalar);
+            windows.product(0.3, &x, &mut Vec::new(), &mut permuted);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&scalar), bits(&permuted), "n = {n}, density {density}");
+        }
+    }
+
+    #[test]
+    fn sparse_rows_keep_the_scalar_slices() {
+        use crate::init::{WeightDistribution, random_sparse};
+        // 1 % of 2 000: under one entry per row and window, mostly padding.
+        let w = random_sparse(
+            2000,
+            2000,
+            0.01,
+            &WeightDistribution::paper_recurrent(),
+            &mut crate::seeded_rng(1),
+            &mut crate::seeded_rng(2),
+        );
+        assert!(SignedWindows::for_this_cpu(&w).is_none());
     }
 
     #[test]

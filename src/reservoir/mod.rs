@@ -18,6 +18,7 @@
 mod kernel;
 #[cfg(feature = "serde")]
 mod serde_impl;
+mod windows;
 
 pub use kernel::{FAST_TANH_MAX_ABS_ERROR, FAST_TANH_MAX_REL_ERROR, WeightLayout, fast_tanh};
 

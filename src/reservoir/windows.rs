@@ -1,0 +1,191 @@
+//! The single-magnitude product `W x` with AVX-512 permutes, for CPUs that have them.
+//!
+//! [`SignedSlices`](super::kernel::SignedSlices) adds one table entry per scalar
+//! instruction, and two loads per non-zero bound it. Here the columns are cut into windows
+//! of 31; a window's x values (as f32, then a 0) fit in two registers, and one
+//! `vpermt2ps` looks up sixteen rows' entries at once, one row per lane. Per row the
+//! entries are still added one at a time in column order, with padding adding +0 — the
+//! same f32 operations as the scalar loop, so the same bits (a running sum starts at +0
+//! and is never −0, so adding +0 changes nothing).
+
+use crate::init::Csr;
+
+/// Columns per window: lanes index 32 table entries, the last of which is the padding 0.
+const WINDOW: usize = 31;
+/// Rows per slice: one per f32 lane of a 512-bit register.
+const LANES: usize = 16;
+/// The entry byte of a padding lane: the table's 0.
+const PAD: i8 = WINDOW as i8;
+
+/// Cost model (cycles, from probes at n = 400, density 0.1: 1.6 µs here against 2.9 µs for
+/// the scalar slices): a k-step of 16 lanes, a (window, slice) block's overhead, and a
+/// k-step of the scalar slices. Padding makes windows lose on sparse rows (few entries
+/// per window): the layout is kept only where the model says it is faster.
+const STEP_COST: usize = 2;
+const BLOCK_COST: usize = 4;
+const SCALAR_STEP_COST: usize = 10;
+
+/// W in windows of 31 columns × slices of 16 rows (rows sorted by decreasing length, as in
+/// SELL). For each window and slice, `steps` k-steps of 16 entry bytes: the column within
+/// the window in bits 0–4 (`vpermt2ps` reads only those), the sign bit set for a negative
+/// entry (sign-extended, it becomes the f32 sign bit to flip), or [`PAD`].
+#[derive(Debug, Clone)]
+pub(crate) struct SignedWindows {
+    /// Original row of each sorted position.
+    rows: Vec<u32>,
+    /// k-steps of each (window, slice), window-major.
+    steps: Vec<u8>,
+    /// `LANES` entry bytes per k-step.
+    entries: Vec<i8>,
+}
+
+impl SignedWindows {
+    /// Lays out W (single magnitude: only the signs are kept) if this CPU has AVX-512F
+    /// and the cost model expects it to beat the scalar slices.
+    pub(crate) fn for_this_cpu(w: &Csr) -> Option<Self> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return Self::new(w);
+        }
+        let _ = w;
+        None
+    }
+
+    /// The layout, or `None` as soon as its modelled cost reaches the scalar slices'.
+    fn new(w: &Csr) -> Option<Self> {
+        let n = w.rows;
+        let row_len = |r: usize| w.row_ptr[r + 1] - w.row_ptr[r];
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by_key(|&r| std::cmp::Reverse(row_len(r)));
+        // The scalar slices take as many k-steps as each slice's longest (first) row.
+        let budget = SCALAR_STEP_COST
+            * order
+                .iter()
+                .step_by(LANES)
+                .map(|&r| row_len(r))
+                .sum::<usize>();
+        let blocks = w.cols.div_ceil(WINDOW) * n.div_ceil(LANES);
+        let mut cost = BLOCK_COST * blocks + STEP_COST * w.nnz().div_ceil(LANES);
+        if cost >= budget {
+            return None;
+        }
+        cost = BLOCK_COST * blocks;
+        // Per sorted row, the next CSR entry not yet laid out (columns ascend).
+        let mut next: Vec<usize> = order.iter().map(|&r| w.row_ptr[r]).collect();
+        let (mut steps, mut entries) = (Vec::new(), Vec::new());
+        for window in 0..w.cols.div_ceil(WINDOW) {
+            let end_col = ((window + 1) * WINDOW) as u32;
+            for slice in 0..n.div_ceil(LANES) {
+                let lanes = slice * LANES..((slice + 1) * LANES).min(n);
+                // Each lane's entries in this window.
+                let ranges: Vec<std::ops::Range<usize>> = lanes
+                    .clone()
+                    .map(|p| {
+                        let end = w.row_ptr[order[p] + 1];
+                        let inside = w.col_idx[next[p]..end].partition_point(|&c| c < end_col);
+                        next[p]..next[p] + inside
+                    })
+                    .collect();
+                let k = ranges.iter().map(|r| r.len()).max().unwrap_or(0);
+                cost += STEP_COST * k;
+                if cost >= budget {
+                    return None;
+                }
+                steps.push(k as u8); // ≤ 31: a row has at most one entry per column
+                for step in 0..k {
+                    for lane in 0..LANES {
+                        let entry = match ranges.get(lane) {
+                            Some(range) if step < range.len() => {
+                                let e = range.start + step;
+                                let column = (w.col_idx[e] as usize % WINDOW) as i8;
+                                if w.values[e] < 0.0 {
+                                    column | i8::MIN
+                                } else {
+                                    column
+                                }
+                            }
+                            _ => PAD,
+                        };
+                        entries.push(entry);
+                    }
+                }
+                for (p, range) in lanes.zip(ranges) {
+                    next[p] = range.end;
+                }
+            }
+        }
+        Some(SignedWindows {
+            rows: order.iter().map(|&r| r as u32).collect(),
+            steps,
+            entries,
+        })
+    }
+
+    /// `out = scale · W x`. `scratch` holds the window tables and the running sums.
+    pub(crate) fn product(&self, scale: f64, x: &[f64], scratch: &mut Vec<f32>, out: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: `for_this_cpu` builds a layout only when the CPU has AVX-512F.
+            unsafe { self.product_avx512(scale, x, scratch, out) }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = (scale, x, scratch, out);
+            unreachable!("SignedWindows is built only on x86_64 with AVX-512F");
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn product_avx512(&self, scale: f64, x: &[f64], scratch: &mut Vec<f32>, out: &mut [f64]) {
+        use std::arch::x86_64::{
+            __m128i, _mm_loadu_si128, _mm512_add_ps, _mm512_castps_si512, _mm512_castsi512_ps,
+            _mm512_cvtepi8_epi32, _mm512_loadu_ps, _mm512_permutex2var_ps, _mm512_set1_epi32,
+            _mm512_storeu_ps, _mm512_ternarylogic_epi32,
+        };
+        let n = x.len();
+        let (windows, slices) = (n.div_ceil(WINDOW), n.div_ceil(LANES));
+        assert_eq!(self.steps.len(), windows * slices, "layout of another size");
+        scratch.clear();
+        scratch.resize(windows * 2 * LANES + slices * LANES, 0.0);
+        let (tables, sums) = scratch.split_at_mut(windows * 2 * LANES);
+        for (table, xs) in tables.chunks_exact_mut(2 * LANES).zip(x.chunks(WINDOW)) {
+            for (t, &v) in table.iter_mut().zip(xs) {
+                *t = v as f32;
+            }
+        }
+        let sign_bit = _mm512_set1_epi32(i32::MIN);
+        let mut entries = self.entries.chunks_exact(LANES);
+        let mut steps = self.steps.iter();
+        for table in tables.chunks_exact(2 * LANES) {
+            // SAFETY: `table` holds 32 f32.
+            let (lo, hi) = unsafe {
+                (
+                    _mm512_loadu_ps(table.as_ptr()),
+                    _mm512_loadu_ps(table[LANES..].as_ptr()),
+                )
+            };
+            for sum in sums.chunks_exact_mut(LANES) {
+                // SAFETY: `sum` holds 16 f32.
+                let mut acc = unsafe { _mm512_loadu_ps(sum.as_ptr()) };
+                for _ in 0..*steps.next().expect("a step count per window and slice") {
+                    let bytes = entries.next().expect("16 entries per step");
+                    // SAFETY: `bytes` holds 16 i8.
+                    let idx = _mm512_cvtepi8_epi32(unsafe {
+                        _mm_loadu_si128(bytes.as_ptr().cast::<__m128i>())
+                    });
+                    let v = _mm512_permutex2var_ps(lo, idx, hi);
+                    // v ^ (idx & sign bit): the entry's sign (0x78 = a ^ (b & c)).
+                    let v =
+                        _mm512_ternarylogic_epi32::<0x78>(_mm512_castps_si512(v), idx, sign_bit);
+                    acc = _mm512_add_ps(acc, _mm512_castsi512_ps(v));
+                }
+                // SAFETY: as above.
+                unsafe { _mm512_storeu_ps(sum.as_mut_ptr(), acc) };
+            }
+        }
+        for (&r, &a) in self.rows.iter().zip(sums.iter()) {
+            out[r as usize] = scale * f64::from(a);
+        }
+    }
+}
