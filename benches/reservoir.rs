@@ -55,6 +55,18 @@ fn candidates(c: &mut Criterion) {
     group.bench_function("3_actions_n400", |b| {
         b.iter(|| r.candidates_unchecked(&x, black_box(&base), &[8], &[-1.0, 0.0, 1.0], &mut out))
     });
+    // Units the action input does not reach first (as FittedQ arranges): the candidates
+    // share them.
+    let grouped = r.with_unreached_units_first(&[8]).unwrap();
+    let mut gx = grouped.zero_state();
+    for t in 0..50 {
+        grouped.step(&mut gx, &input(t)).unwrap();
+    }
+    group.bench_function("3_actions_n400_unreached_first", |b| {
+        b.iter(|| {
+            grouped.candidates_unchecked(&gx, black_box(&base), &[8], &[-1.0, 0.0, 1.0], &mut out)
+        })
+    });
     let mut copies = [x.clone(), x.clone(), x.clone()];
     group.bench_function("3_steps_n400", |b| {
         b.iter(|| {
