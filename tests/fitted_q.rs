@@ -399,6 +399,26 @@ fn greedy_decisions_score_through_the_readout_and_ties_are_random() {
 }
 
 #[test]
+fn the_agent_reservoir_puts_the_units_the_action_does_not_reach_first() {
+    let env = CuedTMaze::new(4);
+    let config = small_config(4);
+    let agent = FittedQ::new(config.clone(), &env).unwrap();
+    let r = agent.reservoir();
+    // The action is the last input (after the observation).
+    let m = r.inputs();
+    let reached: Vec<bool> = r
+        .input_weights()
+        .chunks(m)
+        .map(|row| row[m - 1] != 0.0)
+        .collect();
+    let unreached = reached.iter().take_while(|&&x| !x).count();
+    assert!(unreached > 0 && unreached < r.units());
+    assert!(reached[unreached..].iter().all(|&x| x));
+    // A relabelling keeps the configured radius.
+    assert!((r.spectral_radius() - config.reservoir.spectral_radius).abs() < 1e-9);
+}
+
+#[test]
 fn mismatched_environment_is_rejected() {
     let env = CuedTMaze::new(4);
     let err = FittedQ::new(small_config(5), &env).unwrap_err();

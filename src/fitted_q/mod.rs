@@ -92,8 +92,10 @@ fn stream(seed: u64, id: u64) -> SeededRng {
 }
 
 impl FittedQ {
-    /// A fresh agent for `env`: builds the reservoir from `config.seed`; the readout
-    /// starts at zero (every action scores 0, so the first greedy choices are uniform).
+    /// A fresh agent for `env`: builds the reservoir from `config.seed` (units relabelled
+    /// so that those the action inputs do not reach come first, see
+    /// [`reservoir`](Self::reservoir)); the readout starts at zero (every action scores
+    /// 0, so the first greedy choices are uniform).
     ///
     /// # Errors
     ///

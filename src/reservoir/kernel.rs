@@ -29,7 +29,9 @@ pub enum WeightLayout {
     /// `W x = s · (Σ_{P} x − Σ_{N} x)`, with u16 indices into the table `[x, −x, 0]`.
     /// Rows are processed sixteen at a time (sorted by length, padded with the index of
     /// the 0), one running sum per row, so no per-row reduction or remainder loop.
-    /// Used for n ≤ 32 767. O(nnz) loads, no multiplications.
+    /// Used for n ≤ 32 767. O(nnz) loads, no multiplications. On CPUs with AVX-512F and
+    /// rows dense enough, the same sums (same order, same bits) run on permutes instead:
+    /// 16 rows' entries per instruction, from windows of 31 columns held in registers.
     SignedSparse,
     /// Compressed sparse rows, f32 values, u32 columns. O(nnz).
     Sparse,
