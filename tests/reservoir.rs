@@ -430,6 +430,7 @@ fn relabelled_units_follow_the_original_dynamics_permuted() {
     }
     assert_eq!(g.spectral_radius(), r.spectral_radius());
     assert_eq!(g.layout(), r.layout());
+    g.weights().validate().unwrap(); // columns sorted within each row
     // Same trajectory up to the permutation (and the rounding of the f32 product).
     let inputs = bounded_inputs(200, m, 22);
     let (a, b) = (r.run(&inputs).unwrap(), g.run(&inputs).unwrap());
@@ -472,12 +473,54 @@ fn candidates_sharing_unreached_units_equal_candidates_one_at_a_time_bit_for_bit
             g.candidates(&x, &base, &varied, values, &mut alone)
                 .unwrap();
             assert_eq!(
-                together.state(i),
-                alone.state(0),
+                bits(together.state(i)),
+                bits(alone.state(0)),
                 "candidate {i} of {varied:?}"
             );
         }
     }
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn a_negative_zero_pre_activation_is_not_shared() {
+    // 0 · u + (−0) takes the sign of 0 · u: a unit whose shared pre-activation is −0 must
+    // be computed per candidate. −0 arises when a product underflows: here a subnormal
+    // input times W_in, with W = 0 and b = 0. With leak 1 and a negative state, the
+    // identity activation carries the sign of zero into the next state.
+    let r = ReservoirConfig {
+        spectral_radius: 0.0,
+        bias: constant(0.0),
+        leak_rate: 1.0,
+        activation: Activation::Identity,
+        ..small(200, 3)
+    }
+    .build(&mut seeded_rng(26))
+    .unwrap();
+    let g = r.with_unreached_units_first(&[2]).unwrap();
+    let x = State::from_vec(vec![-0.5; 200]);
+    let base = [-5e-324, 0.0, 0.0];
+    let mut together = Candidates::new();
+    g.candidates(&x, &base, &[2], &[-1.0, 1.0], &mut together)
+        .unwrap();
+    let mut alone = Candidates::new();
+    for (i, u) in [-1.0, 1.0].into_iter().enumerate() {
+        g.candidates(&x, &base, &[2], &[u], &mut alone).unwrap();
+        assert_eq!(
+            bits(together.state(i)),
+            bits(alone.state(0)),
+            "candidate {i}"
+        );
+    }
+    // The case occurs: some unit's next state is −0 for u = −1 and +0 for u = +1.
+    let signs_differ = (0..200).any(|i| {
+        together.state(0)[i].to_bits() != together.state(1)[i].to_bits()
+            && together.state(0)[i] == 0.0
+    });
+    assert!(signs_differ);
 }
 
 #[test]

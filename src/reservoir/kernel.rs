@@ -379,7 +379,7 @@ fn reduce16(a: &[f32; 16]) -> f32 {
 
 simd_dispatch! {
     /// `pre ← pre + b + Σ_{c ∉ skip, u_c ≠ 0} u_c · W_in[:, c]`, summed in that order (bias
-    /// first, then the columns by index), eight rows at a time so the partial sums stay in
+    /// first, then the columns by index), in blocks of rows whose partial sums stay in
     /// registers. `columns` is W_in column-major (n per column).
     pub(crate) fn add_bias_and_inputs(
         pre: &mut [f64],
@@ -713,15 +713,18 @@ mod tests {
     #[test]
     fn the_avx512_windows_give_the_scalar_slices_bits() {
         use crate::init::{WeightDistribution, random_sparse};
-        let cpu_has_avx512 = cfg!(target_arch = "x86_64") && {
-            #[cfg(target_arch = "x86_64")]
-            let has = std::arch::is_x86_feature_detected!("avx512f");
-            #[cfg(not(target_arch = "x86_64"))]
-            let has = false;
-            has
-        };
-        // Sizes around the window (31) and slice (16) widths, up to full density (31
-        // entries of a row in one window).
+        #[cfg(target_arch = "x86_64")]
+        let cpu_has_avx512 = std::arch::is_x86_feature_detected!("avx512f");
+        #[cfg(not(target_arch = "x86_64"))]
+        let cpu_has_avx512 = false;
+        if !cpu_has_avx512 {
+            // The layout is never built here (and its product would not run).
+            eprintln!("no AVX-512F on this CPU: only the scalar product is in use");
+            return;
+        }
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        // Sizes around the window (31) and slice (16) widths; full density (31 entries of
+        // a row in one window) down to 1 % (empty rows, blocks without a step).
         for (n, density) in [
             (1, 1.0),
             (17, 0.5),
@@ -729,6 +732,7 @@ mod tests {
             (64, 0.2),
             (400, 0.1),
             (1000, 0.1),
+            (300, 0.01),
         ] {
             let w = random_sparse(
                 n,
@@ -738,20 +742,25 @@ mod tests {
                 &mut crate::seeded_rng(n as u64),
                 &mut crate::seeded_rng(7),
             );
-            let windows = SignedWindows::for_this_cpu(&w);
-            if !cpu_has_avx512 {
-                assert!(windows.is_none());
-                eprintln!("no AVX-512F on this CPU: only the scalar product is in use");
-                return;
-            }
-            // Every size here is dense enough per window for the cost model to pick it.
-            let windows = windows.expect("windows chosen for this density");
-            let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.77).sin() * 0.9).collect();
+            // x with −0, subnormals and large values among ordinary ones.
+            let special = [-0.0, 0.0, 1e-310, -1e-310, 3e38, -2.5e38];
+            let x: Vec<f64> = (0..n)
+                .map(|i| {
+                    special
+                        .get(i % 13)
+                        .copied()
+                        .unwrap_or((i as f64 * 0.77).sin() * 0.9)
+                })
+                .collect();
             let (mut scalar, mut permuted) = (vec![0.0; n], vec![0.0; n]);
             SignedSlices::new(&w).mul_vec::<f32>(0.3, &x, &mut Vec::new(), &mut scalar);
+            let windows = SignedWindows::without_cost_model(&w);
             windows.product(0.3, &x, &mut Vec::new(), &mut permuted);
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&scalar), bits(&permuted), "n = {n}, density {density}");
+            // The cost model picks the windows for rows with several entries per window.
+            if density >= 0.1 && n >= 64 {
+                assert!(SignedWindows::for_this_cpu(&w).is_some(), "n = {n}");
+            }
         }
     }
 

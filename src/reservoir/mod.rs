@@ -749,7 +749,8 @@ impl Reservoir {
     /// first call with a given `out`. Leading units that no varied input reaches (at least
     /// 16 of them, as [`with_unreached_units_first`](Self::with_unreached_units_first)
     /// arranges) have the same next state in every candidate: they are computed once and
-    /// copied, with the same bits. Results equal separate steps up to rounding (the
+    /// copied, with the same bits, so each candidate after the first costs only the other
+    /// units. Results equal separate steps up to rounding (the
     /// input terms are summed in another order: differences ≈ 1e-16).
     ///
     /// # Errors
@@ -861,7 +862,7 @@ impl Reservoir {
         if count == 0 {
             return;
         }
-        let shared_prefix = self.shared_prefix(varied, alternatives);
+        let shared_prefix = self.shared_prefix(varied, alternatives, &out.shared);
         let (first, others) = out.states.split_at_mut(n);
         let x = state.as_slice();
         let rows = 0..n;
@@ -879,9 +880,7 @@ impl Reservoir {
             .chunks_exact_mut(n)
             .zip(alternatives.chunks_exact(varied.len()).skip(1))
         {
-            // Same bits as computing them: 0 · u + s = s for finite u, as the shared
-            // pre-activation s is never −0 (every sum starts from +0, and in round-to-
-            // nearest a sum is −0 only if all its terms are).
+            // Same bits as computing them: 0 · u + s = s for finite u and s ≠ −0.
             target[..shared_prefix].copy_from_slice(&first[..shared_prefix]);
             self.candidate(
                 x,
@@ -898,17 +897,32 @@ impl Reservoir {
     /// How many leading units every candidate shares: those the varied inputs do not
     /// reach, if that is worth it; 0 if not, or if an alternative is not finite (so that
     /// NaN propagates into every unit as it would without sharing).
-    fn shared_prefix(&self, varied: &[usize], alternatives: &[f64]) -> usize {
+    ///
+    /// `0 · u + s` is `s` except for s = −0 (then it takes the sign of `0 · u`), so the
+    /// shared units stop before the first −0 in `shared`. Sums start from +0 and stay
+    /// there unless a product underflows to −0 (a subnormal input), so this is rare.
+    fn shared_prefix(&self, varied: &[usize], alternatives: &[f64], shared: &[f64]) -> usize {
         let prefix = varied
             .iter()
             .map(|&c| self.unreached_prefix[c])
             .min()
             .unwrap_or(0);
         let worth_it = prefix >= MIN_SHARED_PREFIX && alternatives.len() > varied.len();
-        if worth_it && alternatives.iter().all(|u| u.is_finite()) {
-            prefix
+        if !worth_it || !alternatives.iter().all(|u| u.is_finite()) {
+            return 0;
+        }
+        let is_negative_zero = |s: &f64| s.to_bits() == (-0.0f64).to_bits();
+        // A branch-free scan first (it vectorizes); the position only if there is one.
+        if shared[..prefix]
+            .iter()
+            .fold(false, |any, s| any | is_negative_zero(s))
+        {
+            shared[..prefix]
+                .iter()
+                .position(is_negative_zero)
+                .unwrap_or(prefix)
         } else {
-            0
+            prefix
         }
     }
 
@@ -1188,13 +1202,19 @@ mod tests {
             .build(&mut crate::seeded_rng(3))
             .unwrap();
         let action = [r.inputs() - 1];
-        assert!(r.shared_prefix(&action, &[-1.0, 0.0, 1.0]) < MIN_SHARED_PREFIX);
+        let s = vec![0.5; r.units()];
+        assert!(r.shared_prefix(&action, &[-1.0, 0.0, 1.0], &s) < MIN_SHARED_PREFIX);
         let g = r.with_unreached_units_first(&action).unwrap();
-        let shared = g.shared_prefix(&action, &[-1.0, 0.0, 1.0]);
+        let shared = g.shared_prefix(&action, &[-1.0, 0.0, 1.0], &s);
         // W_in is half zeros: about 200 of 400 units.
         assert!((150..250).contains(&shared), "{shared}");
         // Nothing to share with one candidate, or with a NaN alternative.
-        assert_eq!(g.shared_prefix(&action, &[1.0]), 0);
-        assert_eq!(g.shared_prefix(&action, &[1.0, f64::NAN]), 0);
+        assert_eq!(g.shared_prefix(&action, &[1.0], &s), 0);
+        assert_eq!(g.shared_prefix(&action, &[1.0, f64::NAN], &s), 0);
+        // Sharing stops before a −0 pre-activation (+0 is fine).
+        let mut z = s.clone();
+        z[20] = 0.0;
+        z[100] = -0.0;
+        assert_eq!(g.shared_prefix(&action, &[-1.0, 1.0], &z), 100);
     }
 }

@@ -18,7 +18,7 @@ const LANES: usize = 16;
 const PAD: i8 = WINDOW as i8;
 
 /// Cost model (cycles, from probes at n = 400, density 0.1: 1.6 µs here against 2.9 µs for
-/// the scalar slices): a k-step of 16 lanes, a (window, slice) block's overhead, and a
+/// the scalar slices, in a standalone loop): a k-step of 16 lanes, a (window, slice) block's overhead, and a
 /// k-step of the scalar slices. Padding makes windows lose on sparse rows (few entries
 /// per window): the layout is kept only where the model says it is faster.
 const STEP_COST: usize = 2;
@@ -30,6 +30,7 @@ const SCALAR_STEP_COST: usize = 10;
 /// the window in bits 0–4 (`vpermt2ps` reads only those), the sign bit set for a negative
 /// entry (sign-extended, it becomes the f32 sign bit to flip), or [`PAD`].
 #[derive(Debug, Clone)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) struct SignedWindows {
     /// Original row of each sorted position.
     rows: Vec<u32>,
@@ -39,6 +40,14 @@ pub(crate) struct SignedWindows {
     entries: Vec<i8>,
 }
 
+/// Rows by decreasing length (stable), as the scalar slices order them.
+fn sorted_rows(w: &Csr) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..w.rows).collect();
+    order.sort_by_key(|&r| std::cmp::Reverse(w.row_ptr[r + 1] - w.row_ptr[r]));
+    order
+}
+
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 impl SignedWindows {
     /// Lays out W (single magnitude: only the signs are kept) if this CPU has AVX-512F
     /// and the cost model expects it to beat the scalar slices.
@@ -53,17 +62,20 @@ impl SignedWindows {
 
     /// The layout, or `None` as soon as its modelled cost reaches the scalar slices'.
     fn new(w: &Csr) -> Option<Self> {
-        let n = w.rows;
-        let row_len = |r: usize| w.row_ptr[r + 1] - w.row_ptr[r];
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by_key(|&r| std::cmp::Reverse(row_len(r)));
+        let order = sorted_rows(w);
         // The scalar slices take as many k-steps as each slice's longest (first) row.
         let budget = SCALAR_STEP_COST
             * order
                 .iter()
                 .step_by(LANES)
-                .map(|&r| row_len(r))
+                .map(|&r| w.row_ptr[r + 1] - w.row_ptr[r])
                 .sum::<usize>();
+        Self::within(w, order, budget)
+    }
+
+    /// The layout for rows in `order`, or `None` once its modelled cost reaches `budget`.
+    fn within(w: &Csr, order: Vec<usize>, budget: usize) -> Option<Self> {
+        let n = w.rows;
         let blocks = w.cols.div_ceil(WINDOW) * n.div_ceil(LANES);
         let mut cost = BLOCK_COST * blocks + STEP_COST * w.nnz().div_ceil(LANES);
         if cost >= budget {
@@ -121,10 +133,25 @@ impl SignedWindows {
         })
     }
 
+    /// The layout whatever the cost model says (tests compare it on every shape).
+    #[cfg(test)]
+    pub(crate) fn without_cost_model(w: &Csr) -> Self {
+        Self::within(w, sorted_rows(w), usize::MAX).expect("no budget")
+    }
+
     /// `out = scale · W x`. `scratch` holds the window tables and the running sums.
+    ///
+    /// # Panics
+    /// If `x` or `out` does not have the layout's number of rows.
     pub(crate) fn product(&self, scale: f64, x: &[f64], scratch: &mut Vec<f32>, out: &mut [f64]) {
+        assert!(
+            x.len() == self.rows.len() && out.len() == x.len(),
+            "x and out must have the layout's {} rows",
+            self.rows.len()
+        );
         #[cfg(target_arch = "x86_64")]
         {
+            debug_assert!(std::arch::is_x86_feature_detected!("avx512f"));
             // SAFETY: `for_this_cpu` builds a layout only when the CPU has AVX-512F.
             unsafe { self.product_avx512(scale, x, scratch, out) }
         }
@@ -139,7 +166,7 @@ impl SignedWindows {
     #[target_feature(enable = "avx512f")]
     fn product_avx512(&self, scale: f64, x: &[f64], scratch: &mut Vec<f32>, out: &mut [f64]) {
         use std::arch::x86_64::{
-            __m128i, _mm_loadu_si128, _mm512_add_ps, _mm512_castps_si512, _mm512_castsi512_ps,
+            __m128i, _mm_loadu_si128, _mm512_castps_si512, _mm512_castsi512_ps,
             _mm512_cvtepi8_epi32, _mm512_loadu_ps, _mm512_permutex2var_ps, _mm512_set1_epi32,
             _mm512_storeu_ps, _mm512_ternarylogic_epi32,
         };
@@ -178,7 +205,17 @@ impl SignedWindows {
                     // v ^ (idx & sign bit): the entry's sign (0x78 = a ^ (b & c)).
                     let v =
                         _mm512_ternarylogic_epi32::<0x78>(_mm512_castps_si512(v), idx, sign_bit);
-                    acc = _mm512_add_ps(acc, _mm512_castsi512_ps(v));
+                    // acc + v with acc first, as the scalar loop's `addss`: the same
+                    // operand order, so even NaN results keep the same bits.
+                    // SAFETY: one register add.
+                    unsafe {
+                        std::arch::asm!(
+                            "vaddps {acc}, {acc}, {v}",
+                            acc = inout(zmm_reg) acc,
+                            v = in(zmm_reg) _mm512_castsi512_ps(v),
+                            options(pure, nomem, nostack, preserves_flags),
+                        );
+                    }
                 }
                 // SAFETY: as above.
                 unsafe { _mm512_storeu_ps(sum.as_mut_ptr(), acc) };
