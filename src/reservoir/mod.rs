@@ -750,8 +750,8 @@ impl Reservoir {
     /// 16 of them, as [`with_unreached_units_first`](Self::with_unreached_units_first)
     /// arranges) have the same next state in every candidate: they are computed once and
     /// copied, with the same bits, so each candidate after the first costs only the other
-    /// units. Results equal separate steps up to rounding (the
-    /// input terms are summed in another order: differences ≈ 1e-16).
+    /// units. Results equal separate steps up to rounding (the input terms are summed in
+    /// another order: differences ≈ 1e-16).
     ///
     /// # Errors
     /// [`Error::DimensionMismatch`] for a wrong `state` or `base_input` length or an

@@ -17,10 +17,10 @@ const LANES: usize = 16;
 /// The entry byte of a padding lane: the table's 0.
 const PAD: i8 = WINDOW as i8;
 
-/// Cost model (cycles, from probes at n = 400, density 0.1: 1.6 µs here against 2.9 µs for
-/// the scalar slices, in a standalone loop): a k-step of 16 lanes, a (window, slice) block's overhead, and a
-/// k-step of the scalar slices. Padding makes windows lose on sparse rows (few entries
-/// per window): the layout is kept only where the model says it is faster.
+/// Cost model, in cycles: a k-step of 16 lanes, a (window, slice) block's overhead, and a
+/// k-step of the scalar slices (from standalone probes at n = 400, density 0.1: 1.6 µs
+/// here against 2.9 µs for the scalar slices). Padding makes windows lose on sparse rows
+/// (few entries per window): the layout is kept only where the model says it is faster.
 const STEP_COST: usize = 2;
 const BLOCK_COST: usize = 4;
 const SCALAR_STEP_COST: usize = 10;
