@@ -731,12 +731,7 @@ impl NormalEquations {
         check_len("merged n_features", self.n_features, other.n_features)?;
         check_len("merged n_outputs", self.n_outputs, other.n_outputs)?;
         let m = self.n_features + 1;
-        let value = |sums: &CompensatedSums| {
-            (0..sums.hi.len())
-                .map(|i| sums.value(i))
-                .collect::<Vec<_>>()
-        };
-        self.check_fold_is_finite(&value(&other.gram), &value(&other.rhs), 1.0)?;
+        self.check_fold_is_finite(|i| other.gram.value(i), |i| other.rhs.value(i), 1.0)?;
         for j in 0..m {
             self.gram.fold_compensated(j * m + j, &other.gram, m - j);
         }
@@ -890,7 +885,7 @@ impl NormalEquations {
             return Ok(());
         }
         self.compute_batch(&batch)?;
-        self.check_fold_is_finite(&self.work.gram, &self.work.rhs, sign)?;
+        self.check_fold_is_finite(|i| self.work.gram[i], |i| self.work.rhs[i], sign)?;
         let work = std::mem::take(&mut self.work);
         self.fold_sums(&work.gram, &work.rhs, batch.rows, sign);
         self.work = work;
@@ -964,15 +959,12 @@ impl NormalEquations {
         }
         // Every state and target is finite here, but finite values can still overflow:
         // in a square, a state × target product, or the sum of the parts.
-        if let Some(index) = (0..m)
-            .map(|j| j * m + j)
-            .find(|&i| !gram[i].is_finite())
-            .or_else(|| {
-                (0..rhs.len())
-                    .find(|&i| !rhs[i].is_finite())
-                    .map(|i| m * m + i)
-            })
-        {
+        if let Some(index) = first_bad_sum(
+            m,
+            rhs.len(),
+            |i| gram[i].is_finite(),
+            |i| rhs[i].is_finite(),
+        ) {
             return Err(Error::NotFinite {
                 what: "batch sums (finite values overflow; index into the Gram matrix, then MᵀY)",
                 index,
@@ -1058,7 +1050,7 @@ impl NormalEquations {
     /// ```
     pub fn add_sums(&mut self, sums: &BatchSums) -> Result<()> {
         self.check_sums(sums)?;
-        self.check_fold_is_finite(&sums.gram, &sums.rhs, 1.0)?;
+        self.check_fold_is_finite(|i| sums.gram[i], |i| sums.rhs[i], 1.0)?;
         self.fold_sums(&sums.gram, &sums.rhs, sums.rows, 1.0);
         Ok(())
     }
@@ -1085,7 +1077,7 @@ impl NormalEquations {
                 available: self.samples,
             });
         }
-        self.check_fold_is_finite(&sums.gram, &sums.rhs, -1.0)?;
+        self.check_fold_is_finite(|i| sums.gram[i], |i| sums.rhs[i], -1.0)?;
         self.fold_sums(&sums.gram, &sums.rhs, sums.rows, -1.0);
         Ok(())
     }
@@ -1096,18 +1088,19 @@ impl NormalEquations {
     /// # Errors
     /// [`Error::NotFinite`] naming the running sums (index into the Gram matrix, then
     /// `MᵀY`); nothing is changed.
-    fn check_fold_is_finite(&self, gram: &[f64], rhs: &[f64], sign: f64) -> Result<()> {
+    fn check_fold_is_finite(
+        &self,
+        gram: impl Fn(usize) -> f64,
+        rhs: impl Fn(usize) -> f64,
+        sign: f64,
+    ) -> Result<()> {
         let m = self.n_features + 1;
-        let stays_finite =
-            |sums: &CompensatedSums, i: usize, v: f64| (sums.value(i) + sign * v).is_finite();
-        let bad_diagonal = (0..m)
-            .map(|j| j * m + j)
-            .find(|&i| !stays_finite(&self.gram, i, gram[i]));
-        let bad = bad_diagonal.or_else(|| {
-            (0..rhs.len())
-                .find(|&i| !stays_finite(&self.rhs, i, rhs[i]))
-                .map(|i| m * m + i)
-        });
+        let bad = first_bad_sum(
+            m,
+            m * self.n_outputs,
+            |i| (self.gram.value(i) + sign * gram(i)).is_finite(),
+            |i| (self.rhs.value(i) + sign * rhs(i)).is_finite(),
+        );
         match bad {
             Some(index) => Err(Error::NotFinite {
                 what: "running sums (they would overflow; index into the Gram matrix, then MᵀY)",
@@ -1136,7 +1129,7 @@ impl NormalEquations {
                 available: kept.rows,
             });
         }
-        self.check_fold_is_finite(&sums.gram, &sums.rhs, sign)?;
+        self.check_fold_is_finite(|i| sums.gram[i], |i| sums.rhs[i], sign)?;
         let m = self.n_features + 1;
         for j in 0..m {
             let col = j * m + j..(j + 1) * m;
@@ -1256,6 +1249,21 @@ impl NormalEquations {
         let b = Mat::from_fn(size, self.n_outputs, |i, o| self.rhs.value(o * m + i));
         (a, b)
     }
+}
+
+/// The first entry for which a check fails, among the Gram diagonal (which bounds every
+/// other Gram entry) and then every `MᵀY` entry: its index into the Gram matrix, then
+/// past it into `MᵀY` (`m · m + i`).
+fn first_bad_sum(
+    m: usize,
+    rhs_len: usize,
+    gram_ok: impl Fn(usize) -> bool,
+    rhs_ok: impl Fn(usize) -> bool,
+) -> Option<usize> {
+    (0..m)
+        .map(|j| j * m + j)
+        .find(|&i| !gram_ok(i))
+        .or_else(|| (0..rhs_len).find(|&i| !rhs_ok(i)).map(|i| m * m + i))
 }
 
 /// Widens row-major f32 (or other) rows to f64, in the same layout.
@@ -1876,8 +1884,27 @@ impl Readout {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// Asserts that every Gram entry (lower triangle) and the first output's `MᵀY` of `a`
+    /// are within `tol` of `b`'s, relative to `max(|b|, 1)`.
+    pub(crate) fn assert_sums_close(a: &NormalEquations, b: &NormalEquations, tol: f64) {
+        for i in 0..=b.n_features {
+            for j in 0..=i {
+                let (x, y) = (a.gram(i, j), b.gram(i, j));
+                assert!(
+                    (x - y).abs() <= tol * y.abs().max(1.0),
+                    "gram({i},{j}) {x} vs {y}"
+                );
+            }
+            let (x, y) = (a.cross(i, 0), b.cross(i, 0));
+            assert!(
+                (x - y).abs() <= tol * y.abs().max(1.0),
+                "cross({i}) {x} vs {y}"
+            );
+        }
+    }
 
     #[test]
     fn two_sum_is_exact() {
@@ -1910,20 +1937,7 @@ mod tests {
         eq.fold_through_kept(&mut kept, &tiny, 1.0).unwrap();
         eq.remove_sums(&kept).unwrap();
         assert_eq!(eq.samples(), 3);
-        for i in 0..3 {
-            for j in 0..=i {
-                let (a, b) = (eq.gram(i, j), base.gram(i, j));
-                assert!(
-                    (a - b).abs() <= 1e-14 * b.abs().max(1.0),
-                    "gram({i},{j}) {a} vs {b}"
-                );
-            }
-            let (a, b) = (eq.cross(i, 0), base.cross(i, 0));
-            assert!(
-                (a - b).abs() <= 1e-14 * b.abs().max(1.0),
-                "cross({i}) {a} vs {b}"
-            );
-        }
+        assert_sums_close(&eq, &base, 1e-14);
         // Removing more rows than the group holds is refused, and changes nothing.
         let mut one_row = eq.batch_sums(&[1.0, 1.0], &[1.0]).unwrap();
         let before = (eq.samples(), eq.gram(0, 0));

@@ -116,8 +116,8 @@ impl FittedQ {
         check_env_fits(&reservoir, &config.actions, env)?;
         // The units the action inputs do not reach first: every candidate of a decision
         // shares their next state, so it is computed once.
-        let action_inputs = env.observation_dim()..reservoir.inputs();
-        let reservoir = reservoir.with_unreached_units_first(&action_inputs.collect::<Vec<_>>())?;
+        let scratch = Scratch::new(env.observation_dim(), &config.actions);
+        let reservoir = reservoir.with_unreached_units_first(scratch.action_inputs())?;
         let units = reservoir.units();
         Ok(FittedQ {
             readout: Readout::zeros(units, 1),
@@ -125,7 +125,7 @@ impl FittedQ {
             window: SampleWindow::new(units, config.eviction, config.window, config.retrain_every),
             episode: EpisodeBuffer::default(),
             state: reservoir.zero_state(),
-            scratch: Scratch::new(env.observation_dim(), &config.actions),
+            scratch,
             rows: Vec::new(),
             rng: stream(config.seed, AGENT_STREAM),
             env_rng: stream(config.seed, ENVIRONMENT_STREAM),

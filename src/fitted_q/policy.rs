@@ -39,6 +39,11 @@ impl Scratch {
         }
     }
 
+    /// The reservoir inputs that encode the action (the candidates vary them).
+    pub(super) fn action_inputs(&self) -> &[usize] {
+        &self.varied
+    }
+
     pub(super) fn observation_mut(&mut self) -> &mut [f64] {
         let dim = self.input.len() - self.varied.len();
         &mut self.input[..dim]

@@ -251,12 +251,12 @@ pub enum WindowEviction {
     SampleLowMemory,
 }
 
-/// Accumulated rows whose sums are kept, so that they leave the accumulator in O(n²).
+/// Accumulated rows (`sums.rows()` of them) whose sums are kept, so that they leave the
+/// accumulator in O(n²).
 #[derive(Debug, Clone)]
 struct Group {
     /// The eviction bin ([`Removal::Bins`]) or the refit ([`Removal::Batches`]).
     key: u64,
-    rows: usize,
     sums: BatchSums,
 }
 
@@ -413,15 +413,10 @@ impl SampleWindow {
             match self.groups.back_mut() {
                 Some(group) if group.key == key => {
                     acc.fold_through_kept(&mut group.sums, &sums, 1.0)?;
-                    group.rows += run;
                 }
                 _ => {
                     acc.add_sums(&sums)?;
-                    self.groups.push_back(Group {
-                        key,
-                        rows: run,
-                        sums,
-                    });
+                    self.groups.push_back(Group { key, sums });
                 }
             }
             self.accumulated = start + run;
@@ -440,11 +435,11 @@ impl SampleWindow {
     fn evict_samples(&mut self, acc: &mut NormalEquations, oldest_kept: u64) -> Result<()> {
         // Whole bins first, from their kept sums.
         while let Some(group) = self.groups.front() {
-            if self.decisions[self.head + group.rows - 1] >= oldest_kept {
+            if self.decisions[self.head + group.sums.rows() - 1] >= oldest_kept {
                 break;
             }
             acc.remove_sums(&group.sums)?;
-            self.head += group.rows;
+            self.head += group.sums.rows();
             self.groups.pop_front();
         }
         let live = &self.decisions[self.head..];
@@ -459,7 +454,6 @@ impl SampleWindow {
                 Some(group) => {
                     let sums = acc.batch_sums(states, targets)?;
                     acc.fold_through_kept(&mut group.sums, &sums, -1.0)?;
-                    group.rows -= expired_added;
                 }
                 None => acc.remove_batch(states, targets)?,
             }
@@ -476,7 +470,7 @@ impl SampleWindow {
                 break;
             }
             acc.remove_sums(&batch.sums)?;
-            self.head += batch.rows;
+            self.head += batch.sums.rows();
             self.groups.pop_front();
         }
         // Pending samples can only have expired when no batch is left (batches are
@@ -680,9 +674,8 @@ mod tests {
                 );
             }
             if window.removal != Removal::Rows {
-                let grouped: usize = window.groups.iter().map(|g| g.rows).sum();
+                let grouped: usize = window.groups.iter().map(|g| g.sums.rows()).sum();
                 assert_eq!(grouped, window.accumulated - window.head);
-                assert!(window.groups.iter().all(|g| g.rows == g.sums.rows()));
             }
         }
         let mut fresh = NormalEquations::new(units, 1).unwrap();
@@ -693,20 +686,7 @@ mod tests {
             )
             .unwrap();
         assert_eq!(acc.samples(), fresh.samples());
-        for i in 0..=units {
-            for j in 0..=i {
-                let (a, b) = (acc.gram(i, j), fresh.gram(i, j));
-                assert!(
-                    (a - b).abs() <= 1e-10 * b.abs().max(1.0),
-                    "gram({i},{j}) {a} vs {b}"
-                );
-            }
-            let (a, b) = (acc.cross(i, 0), fresh.cross(i, 0));
-            assert!(
-                (a - b).abs() <= 1e-10 * b.abs().max(1.0),
-                "cross({i}) {a} vs {b}"
-            );
-        }
+        crate::readout::tests::assert_sums_close(&acc, &fresh, 1e-10);
         window
     }
 

@@ -52,8 +52,12 @@ pub(crate) enum Kernel {
     Signed {
         scale: f64,
         slices: SignedSlices,
-        /// The same W for the AVX-512 product, when the CPU has it.
-        windows: Option<SignedWindows>,
+    },
+    /// The single-magnitude W laid out for the AVX-512 product (when the CPU has it and
+    /// the cost model picks it).
+    SignedWindows {
+        scale: f64,
+        windows: SignedWindows,
     },
     Sparse {
         row_ptr: Vec<usize>,
@@ -92,10 +96,12 @@ impl Kernel {
             return Self::Dense { n, val };
         }
         match magnitude {
-            Some(scale) if 2 * n < 1 << 16 => Self::Signed {
-                scale,
-                slices: SignedSlices::new(w),
-                windows: SignedWindows::for_this_cpu(w),
+            Some(scale) if 2 * n < 1 << 16 => match SignedWindows::for_this_cpu(w) {
+                Some(windows) => Self::SignedWindows { scale, windows },
+                None => Self::Signed {
+                    scale,
+                    slices: SignedSlices::new(w),
+                },
             },
             _ => Self::Sparse {
                 row_ptr: w.row_ptr.clone(),
@@ -108,7 +114,7 @@ impl Kernel {
     pub(crate) fn layout(&self) -> WeightLayout {
         match self {
             Self::Zero => WeightLayout::Zero,
-            Self::Signed { .. } => WeightLayout::SignedSparse,
+            Self::Signed { .. } | Self::SignedWindows { .. } => WeightLayout::SignedSparse,
             Self::Sparse { .. } => WeightLayout::Sparse,
             Self::Dense { .. } => WeightLayout::Dense,
         }
@@ -118,12 +124,8 @@ impl Kernel {
     pub(crate) fn product(&self, x: &[f64], table: &mut Vec<f32>, out: &mut [f64]) {
         match self {
             Self::Zero => out.fill(0.0),
-            Self::Signed {
-                scale,
-                windows: Some(windows),
-                ..
-            } => windows.product(*scale, x, table, out),
-            Self::Signed { scale, slices, .. } => slices.mul_vec(*scale, x, table, out),
+            Self::Signed { scale, slices } => slices.mul_vec(*scale, x, table, out),
+            Self::SignedWindows { scale, windows } => windows.product(*scale, x, table, out),
             Self::Sparse { row_ptr, col, val } => {
                 fill_f32(table, x);
                 for (r, o) in out.iter_mut().enumerate() {
@@ -228,6 +230,14 @@ pub(crate) struct SignedSlices {
     pairs: Vec<u32>,
 }
 
+/// W's rows by decreasing length (stable): the order both single-magnitude layouts slice
+/// them in, so that the rows of a slice have similar lengths (little padding).
+pub(crate) fn rows_by_decreasing_length(w: &Csr) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..w.rows).collect();
+    order.sort_by_key(|&r| std::cmp::Reverse(w.row_ptr[r + 1] - w.row_ptr[r]));
+    order
+}
+
 impl SignedSlices {
     /// Lays out W: index c for a positive entry in column c, n + c for a negative one, 2n
     /// for padding (the table is `[x, −x, 0]`). Needs 2n < 2¹⁶ and a single magnitude.
@@ -235,8 +245,7 @@ impl SignedSlices {
         let n = w.rows;
         let pad = 2 * n as u32;
         let row_len = |r: usize| w.row_ptr[r + 1] - w.row_ptr[r];
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by_key(|&r| std::cmp::Reverse(row_len(r)));
+        let order = rows_by_decreasing_length(w);
         let mut slice_ptr = vec![0];
         let mut pairs = Vec::with_capacity(w.nnz() / 2 + n);
         for slice in order.chunks(SLICE_ROWS) {

@@ -8,6 +8,7 @@
 //! same f32 operations as the scalar loop, so the same bits (a running sum starts at +0
 //! and is never −0, so adding +0 changes nothing).
 
+use super::kernel::rows_by_decreasing_length;
 use crate::init::Csr;
 
 /// Columns per window: lanes index 32 table entries, the last of which is the padding 0.
@@ -40,13 +41,6 @@ pub(crate) struct SignedWindows {
     entries: Vec<i8>,
 }
 
-/// Rows by decreasing length (stable), as the scalar slices order them.
-fn sorted_rows(w: &Csr) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..w.rows).collect();
-    order.sort_by_key(|&r| std::cmp::Reverse(w.row_ptr[r + 1] - w.row_ptr[r]));
-    order
-}
-
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 impl SignedWindows {
     /// Lays out W (single magnitude: only the signs are kept) if this CPU has AVX-512F
@@ -62,7 +56,7 @@ impl SignedWindows {
 
     /// The layout, or `None` as soon as its modelled cost reaches the scalar slices'.
     fn new(w: &Csr) -> Option<Self> {
-        let order = sorted_rows(w);
+        let order = rows_by_decreasing_length(w);
         // The scalar slices take as many k-steps as each slice's longest (first) row.
         let budget = SCALAR_STEP_COST
             * order
@@ -136,7 +130,7 @@ impl SignedWindows {
     /// The layout whatever the cost model says (tests compare it on every shape).
     #[cfg(test)]
     pub(crate) fn without_cost_model(w: &Csr) -> Self {
-        Self::within(w, sorted_rows(w), usize::MAX).expect("no budget")
+        Self::within(w, rows_by_decreasing_length(w), usize::MAX).expect("no budget")
     }
 
     /// `out = scale · W x`. `scratch` holds the window tables and the running sums.
