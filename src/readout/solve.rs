@@ -1,0 +1,291 @@
+//! Solving the regularized normal equations: Cholesky, the eigen-based pseudo-inverse,
+//! and the diagnostics they report.
+
+use super::{NormalEquations, Readout, Ridge, Solver};
+use crate::{Error, Result};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, Par};
+
+impl NormalEquations {
+    /// Solves the (regularized) normal equations and returns the fitted readout.
+    /// O((n+1)³): Cholesky ≈ (n+1)³/3 flops (≈ 1 ms at n = 400); the pseudo-inverse and
+    /// the diagnostics of a failed Cholesky add an eigen decomposition.
+    ///
+    /// # Errors
+    /// - [`Error::InvalidParameter`] if `ridge` is invalid;
+    /// - [`Error::NotEnoughSamples`] if no samples are accumulated;
+    /// - [`Error::Singular`] (with rank and condition estimate) if `ridge.solver` is
+    ///   [`Solver::Cholesky`] and the system is not numerically positive definite.
+    ///
+    /// ```
+    /// use resq::{NormalEquations, Ridge, Solver, Error};
+    /// let mut eq = NormalEquations::new(2, 1)?;
+    /// eq.add(&[1.0, 1.0], &[1.0])?; // the two features are identical: singular
+    /// eq.add(&[2.0, 2.0], &[2.0])?;
+    /// let chol = Ridge { lambda: 0.0, fit_intercept: false, solver: Solver::Cholesky };
+    /// assert!(matches!(eq.solve(&chol), Err(Error::Singular { rank: 1, .. })));
+    /// let pinv = Ridge { solver: Solver::PseudoInverse { rcond: 1e-12 }, ..chol };
+    /// let r = eq.solve(&pinv)?; // minimum norm: weight split evenly
+    /// assert!((r.weights()[0] - 0.5).abs() < 1e-12 && (r.weights()[1] - 0.5).abs() < 1e-12);
+    /// assert_eq!(r.diagnostics().rank, 1);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn solve(&self, ridge: &Ridge) -> Result<Readout> {
+        ridge.validate()?;
+        if self.samples == 0 {
+            return Err(Error::NotEnoughSamples {
+                what: "solve",
+                needed: 1,
+                available: 0,
+            });
+        }
+        let (a, b) = self.system(ridge);
+        let (x, rank, condition, used) = match ridge.solver {
+            Solver::Cholesky => match cholesky_solve(&a, &b) {
+                Some((x, cond)) => (x, a.nrows(), cond, SolverUsed::Cholesky),
+                None => return Err(singular_error(&a, ridge.lambda)),
+            },
+            Solver::PseudoInverse { rcond } => {
+                let (x, rank, cond) = pseudo_inverse_solve(&a, &b, rcond);
+                (x, rank, cond, SolverUsed::PseudoInverse)
+            }
+            Solver::CholeskyOrPseudoInverse { rcond } => match cholesky_solve(&a, &b) {
+                Some((x, cond)) => (x, a.nrows(), cond, SolverUsed::Cholesky),
+                None => {
+                    let (x, rank, cond) = pseudo_inverse_solve(&a, &b, rcond);
+                    (x, rank, cond, SolverUsed::PseudoInverse)
+                }
+            },
+        };
+        let n = self.n_features;
+        let n_o = self.n_outputs;
+        let mut weights = vec![0.0; n_o * n];
+        let mut intercept = vec![0.0; n_o];
+        for o in 0..n_o {
+            for i in 0..n {
+                weights[o * n + i] = x[(i, o)];
+            }
+            if ridge.fit_intercept {
+                intercept[o] = x[(n, o)];
+            }
+        }
+        let diagnostics = FitDiagnostics {
+            samples: self.samples,
+            total_weight: self.total_weight(),
+            rank,
+            condition_estimate: condition,
+            solver_used: used,
+        };
+        Readout::from_parts(n, n_o, weights, intercept, diagnostics)
+    }
+
+    /// The system `(A, B)` to solve: the Gram block (with the intercept row/column when
+    /// fitting one) plus λ on the diagonal of the feature block only.
+    fn system(&self, ridge: &Ridge) -> (Mat<f64>, Mat<f64>) {
+        let m = self.n_features + 1;
+        let size = if ridge.fit_intercept {
+            m
+        } else {
+            self.n_features
+        };
+        let mut a = Mat::<f64>::zeros(size, size);
+        for j in 0..size {
+            for i in j..size {
+                a[(i, j)] = self.gram.value(j * m + i);
+            }
+        }
+        for i in 0..self.n_features {
+            a[(i, i)] += ridge.lambda;
+        }
+        let b = Mat::from_fn(size, self.n_outputs, |i, o| self.rhs.value(o * m + i));
+        (a, b)
+    }
+}
+
+/// Cholesky factor-and-solve with `Par::Seq`. `None` if the matrix is not numerically
+/// positive definite: a non-positive pivot, or squared pivots spanning more than
+/// `1/(size·ε)` (the smallest is then indistinguishable from rounding noise).
+/// Returns the solution and the pivot-based condition estimate (a lower bound).
+fn cholesky_solve(a: &Mat<f64>, b: &Mat<f64>) -> Option<(Mat<f64>, f64)> {
+    use faer::linalg::cholesky::llt;
+    let size = a.nrows();
+    let mut l = a.clone();
+    let scratch = llt::factor::cholesky_in_place_scratch::<f64>(size, Par::Seq, Default::default());
+    let mut mem = MemBuffer::new(scratch);
+    llt::factor::cholesky_in_place(
+        l.as_mut(),
+        Default::default(),
+        Par::Seq,
+        MemStack::new(&mut mem),
+        Default::default(),
+    )
+    .ok()?;
+    let (lo, hi) = (0..size).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
+        let d = l[(i, i)] * l[(i, i)];
+        (lo.min(d), hi.max(d))
+    });
+    let condition = hi / lo;
+    if !(condition.is_finite() && condition * (size as f64) * f64::EPSILON < 1.0) {
+        return None;
+    }
+    let mut x = b.clone();
+    llt::solve::solve_in_place(l.as_ref(), x.as_mut(), Par::Seq, MemStack::new(&mut []));
+    Some((x, condition))
+}
+
+/// Eigenvalues (ascending) and, if asked, eigenvectors of the symmetric `a` (lower
+/// triangle read), `Par::Seq`.
+fn symmetric_eigen(a: &Mat<f64>, vectors: bool) -> (Vec<f64>, Option<Mat<f64>>) {
+    use faer::linalg::evd::{self, ComputeEigenvectors};
+    let size = a.nrows();
+    let mut s = faer::diag::Diag::<f64>::zeros(size);
+    let mut u = vectors.then(|| Mat::<f64>::zeros(size, size));
+    let compute = if vectors {
+        ComputeEigenvectors::Yes
+    } else {
+        ComputeEigenvectors::No
+    };
+    let scratch = evd::self_adjoint_evd_scratch::<f64>(size, compute, Par::Seq, Default::default());
+    let mut mem = MemBuffer::new(scratch);
+    let result = evd::self_adjoint_evd(
+        a.as_ref(),
+        s.as_mut(),
+        u.as_mut().map(|u| u.as_mut()),
+        Par::Seq,
+        MemStack::new(&mut mem),
+        Default::default(),
+    );
+    match result {
+        Ok(()) => ((0..size).map(|i| s[i]).collect(), u),
+        // The QR iteration failing to converge is not expected for a finite symmetric
+        // matrix; report "no usable eigenvalues" rather than garbage.
+        Err(_) => (vec![f64::NAN; size], u),
+    }
+}
+
+/// Numerical rank (eigenvalues above `rcond · λ_max`) and 2-norm condition number
+/// (infinite when the smallest eigenvalue is not positive).
+fn rank_and_condition(eigenvalues: &[f64], rcond: f64) -> (usize, f64) {
+    let max = eigenvalues.iter().fold(0.0f64, |m, &s| m.max(s.abs()));
+    let min = eigenvalues.iter().fold(f64::INFINITY, |m, &s| m.min(s));
+    let rank = eigenvalues.iter().filter(|&&s| s > rcond * max).count();
+    let condition = if min > 0.0 { max / min } else { f64::INFINITY };
+    (rank, condition)
+}
+
+fn singular_error(a: &Mat<f64>, lambda: f64) -> Error {
+    let (eigenvalues, _) = symmetric_eigen(a, false);
+    let size = a.nrows();
+    let (rank, condition) = rank_and_condition(&eigenvalues, size as f64 * f64::EPSILON);
+    Error::Singular {
+        size,
+        lambda,
+        rank,
+        condition,
+    }
+}
+
+/// Minimum-norm solution `A⁺ B` through `A = U S Uᵀ`, dropping eigenvalues below
+/// `rcond · λ_max`. Returns the solution, the rank and the condition number.
+fn pseudo_inverse_solve(a: &Mat<f64>, b: &Mat<f64>, rcond: f64) -> (Mat<f64>, usize, f64) {
+    let (s, u) = symmetric_eigen(a, true);
+    let u = u.expect("eigenvectors were requested");
+    let (rank, condition) = rank_and_condition(&s, rcond);
+    let max = s.iter().fold(0.0f64, |m, &v| m.max(v.abs()));
+    let mut t = Mat::<f64>::zeros(a.nrows(), b.ncols());
+    matmul(
+        t.as_mut(),
+        Accum::Replace,
+        u.transpose(),
+        b.as_ref(),
+        1.0,
+        Par::Seq,
+    );
+    for (i, &si) in s.iter().enumerate() {
+        let inv = if si > rcond * max { 1.0 / si } else { 0.0 };
+        for o in 0..t.ncols() {
+            t[(i, o)] *= inv;
+        }
+    }
+    let mut x = Mat::<f64>::zeros(a.nrows(), b.ncols());
+    matmul(
+        x.as_mut(),
+        Accum::Replace,
+        u.as_ref(),
+        t.as_ref(),
+        1.0,
+        Par::Seq,
+    );
+    (x, rank, condition)
+}
+
+/// Which algorithm produced a [`Readout`].
+///
+/// ```
+/// let r = resq::Readout::zeros(3, 1);
+/// assert_eq!(r.diagnostics().solver_used, resq::readout::SolverUsed::NotFitted);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum SolverUsed {
+    /// Built by [`Readout::new`] / [`Readout::zeros`] or deserialized, not fitted.
+    NotFitted,
+    /// Cholesky (LLᵀ).
+    Cholesky,
+    /// Eigen-based pseudo-inverse.
+    PseudoInverse,
+}
+
+/// What the fit that produced a [`Readout`] found out about its system.
+///
+/// ```
+/// use resq::{NormalEquations, Ridge};
+/// let mut eq = NormalEquations::new(1, 1)?;
+/// eq.add(&[1.0], &[1.0])?;
+/// eq.add(&[2.0], &[3.0])?;
+/// let d = *eq.solve(&Ridge::least_squares())?.diagnostics();
+/// assert_eq!((d.samples, d.rank), (2, 2));
+/// assert!(d.condition_estimate >= 1.0);
+/// # Ok::<(), resq::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitDiagnostics {
+    /// Samples accumulated at solve time.
+    pub samples: usize,
+    /// Their total weight.
+    pub total_weight: f64,
+    /// Numerical rank of the solved system (its full size after a successful Cholesky).
+    pub rank: usize,
+    /// Condition estimate of the solved system: the squared ratio of the extreme
+    /// Cholesky pivots (a lower bound on the 2-norm condition number) after Cholesky,
+    /// the exact eigenvalue ratio (∞ if singular) after the pseudo-inverse; 0 if not
+    /// fitted.
+    pub condition_estimate: f64,
+    /// The algorithm that ran.
+    pub solver_used: SolverUsed,
+}
+
+impl FitDiagnostics {
+    pub(super) const NOT_FITTED: FitDiagnostics = FitDiagnostics {
+        samples: 0,
+        total_weight: 0.0,
+        rank: 0,
+        condition_estimate: 0.0,
+        solver_used: SolverUsed::NotFitted,
+    };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rank_and_condition_of_known_spectrum() {
+        assert_eq!(
+            rank_and_condition(&[0.0, 1.0, 4.0], 1e-12),
+            (2, f64::INFINITY)
+        );
+        assert_eq!(rank_and_condition(&[1.0, 4.0], 1e-12), (2, 4.0));
+    }
+}
