@@ -2,6 +2,8 @@
 //! batch of rows, and the [`BatchSums`] kept to remove that batch later.
 
 use super::Element;
+#[cfg(doc)]
+use super::NormalEquations;
 use crate::{Error, Result};
 use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, MatMut, MatRef, Par};

@@ -1,6 +1,8 @@
 //! [`NormalEquations`]: the streaming accumulator of `MᵀM` and `MᵀY`, with exact removal
 //! and merging.
 
+#[cfg(doc)]
+use super::Ridge;
 use super::batch::{BatchSums, MIN_PART_ROWS, Part, Workspace, first_bad_sum, sum_part};
 use super::compensated::CompensatedSums;
 use super::{Element, check_sizes};

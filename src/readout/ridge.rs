@@ -1,5 +1,7 @@
 //! The fitting configuration: [`Ridge`] (λ, intercept) and its [`Solver`].
 
+#[cfg(doc)]
+use super::{NormalEquations, Readout};
 use crate::{Error, Result};
 
 /// How the regularized normal equations `(MᵀM + λI) W = MᵀY` are solved.
