@@ -77,6 +77,20 @@ pub use init::WeightDistribution;
 pub use readout::{BatchSums, FitDiagnostics, NormalEquations, Readout, Ridge, Solver, SolverUsed};
 pub use reservoir::{Activation, Candidates, Reservoir, ReservoirConfig, State, WeightStorage};
 
+/// The hidden field that keeps a config struct open to new fields.
+///
+/// Configs ([`ReservoirConfig`], [`FittedQConfig`], [`Ridge`], [`AbsorbingReward`]) have
+/// public fields plus `non_exhaustive: NonExhaustive`, which code outside resq cannot
+/// name a value for: it builds a config from a preset with struct-update syntax, so a
+/// field added in a later version does not break it.
+///
+/// ```
+/// let config = resq::ReservoirConfig { units: 50, ..resq::ReservoirConfig::paper() };
+/// assert_eq!(config.non_exhaustive, resq::NonExhaustive::default());
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct NonExhaustive(());
+
 /// The random number generator resq seeds everywhere: ChaCha8, whose output is specified
 /// and portable across platforms and versions, so "same seed, same result" holds.
 ///

@@ -177,6 +177,7 @@ fn a_failed_refit_keeps_the_decision_and_the_episode() {
             lambda: 0.0,
             fit_intercept: true,
             solver: resq::Solver::Cholesky,
+            ..resq::Ridge::default()
         },
         epsilon: EpsilonSchedule::constant(0.0).unwrap(),
         retrain_every: 10,

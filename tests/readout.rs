@@ -95,6 +95,7 @@ fn agrees_with_qr_least_squares_on_the_augmented_system() {
                     lambda,
                     fit_intercept,
                     solver,
+                    ..Ridge::default()
                 };
                 let got = params(&eq.solve(&ridge).unwrap());
                 let want = qr_reference(&xs, &ys, n, n_o, &ridge);
@@ -356,6 +357,7 @@ fn singular_system_errors_with_cholesky_and_pinv_gives_minimum_norm() {
         lambda: 0.0,
         fit_intercept: true,
         solver: Solver::Cholesky,
+        ..Ridge::default()
     };
     match eq.solve(&chol) {
         Err(Error::Singular {
@@ -582,6 +584,7 @@ fn serde_round_trips_and_rejects_tampered_files() {
         lambda: 0.25,
         fit_intercept: false,
         solver: Solver::PseudoInverse { rcond: 1e-9 },
+        ..Ridge::default()
     };
     let back: Ridge = serde_json::from_str(&serde_json::to_string(&ridge).unwrap()).unwrap();
     assert_eq!(back, ridge);

@@ -15,6 +15,7 @@ use crate::{ActionMask, Error, ReservoirConfig, Result, Ridge, Solver};
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub enum ActionEncoding {
     /// One input; action `a` sets it to `values[a]` (the paper: −1, 0, +1 for left,
     /// forward, right).
@@ -180,6 +181,10 @@ pub struct FittedQConfig {
     /// share the cores).
     #[cfg_attr(feature = "serde", serde(default = "one_thread"))]
     pub refit_threads: usize,
+    /// Keeps this struct open to new fields: build it with `..` from a preset
+    /// (`..Default::default()`), never field by field.
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub non_exhaustive: crate::NonExhaustive,
 }
 
 #[cfg(feature = "serde")]
@@ -206,6 +211,7 @@ impl FittedQConfig {
                 lambda: 1e-4,
                 fit_intercept: true,
                 solver: Solver::CholeskyOrPseudoInverse { rcond: 1e-12 },
+                ..Ridge::default()
             },
             actions: ActionEncoding::paper(),
             epsilon: EpsilonSchedule::paper(),
@@ -219,6 +225,7 @@ impl FittedQConfig {
             rebuild_every: 100,
             seed: 0,
             refit_threads: 1,
+            non_exhaustive: crate::NonExhaustive::default(),
         }
     }
 

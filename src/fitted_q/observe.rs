@@ -79,6 +79,7 @@ impl<O: Observer + ?Sized> Observer for &mut O {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub enum DecisionKind {
     /// Only one action was allowed: executed, not learned from.
     Forced,
@@ -98,6 +99,7 @@ pub enum DecisionKind {
 /// assert_eq!(r.action, 1);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct DecisionReport {
     /// Global decision index (0-based, over the agent's lifetime).
     pub decision: u64,
@@ -126,6 +128,7 @@ pub struct DecisionReport {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub struct EpisodeReport {
     /// Episode index (0-based, over the agent's lifetime; evaluations count their own).
     pub episode: u64,
@@ -151,6 +154,7 @@ pub struct EpisodeReport {
 /// assert_eq!(r.samples, 120);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct RefitReport {
     /// Decisions made when the refit ran.
     pub decision: u64,
@@ -175,6 +179,7 @@ pub struct RefitReport {
 /// assert!(c.to < c.from);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct EpsilonChange {
     /// The first decision made with the new value.
     pub decision: u64,
@@ -191,6 +196,7 @@ pub struct EpsilonChange {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub enum StopReason {
     /// The requested number of decisions (or the episode, for `run_episode`) was done.
     #[default]
@@ -208,6 +214,7 @@ pub enum StopReason {
 /// assert_eq!(s.decisions, 0);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[non_exhaustive]
 pub struct RunSummary {
     /// Why it stopped.
     pub stop: StopReason,
@@ -237,6 +244,7 @@ pub struct RunSummary {
 /// assert_eq!(resq::Timings::default().total, std::time::Duration::ZERO);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[non_exhaustive]
 pub struct Timings {
     /// Whole run.
     pub total: Duration,

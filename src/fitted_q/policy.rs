@@ -240,6 +240,7 @@ impl<'a> Policy<'a> {
 /// assert!(e.success_rate().is_nan());
 /// ```
 #[derive(Debug, Clone, PartialEq, Default)]
+#[non_exhaustive]
 pub struct Evaluation {
     /// One report per episode.
     pub episodes: Vec<EpisodeReport>,

@@ -17,6 +17,7 @@ use crate::{NormalEquations, Result, Status};
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub enum RewardExtension {
     /// Reward 0 for ever (an absorbing goal state).
     Zero,
@@ -63,6 +64,10 @@ pub struct AbsorbingReward {
     pub failure: RewardExtension,
     /// After `Truncated`.
     pub truncation: RewardExtension,
+    /// Keeps this struct open to new fields: build it with `..` from a preset
+    /// (`..Default::default()`), never field by field.
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub non_exhaustive: crate::NonExhaustive,
 }
 
 impl Default for AbsorbingReward {
@@ -71,6 +76,7 @@ impl Default for AbsorbingReward {
             success: RewardExtension::Zero,
             failure: RewardExtension::RepeatLast,
             truncation: RewardExtension::RepeatLast,
+            non_exhaustive: crate::NonExhaustive::default(),
         }
     }
 }
@@ -221,6 +227,7 @@ impl EpisodeBuffer {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub enum WindowEviction {
     /// Each sample leaves exactly `window` decisions after it was made: refits use the
     /// samples of precisely the last `window` decisions. The default: the paper's window.
@@ -603,6 +610,7 @@ mod tests {
             success: RewardExtension::Constant(1.0),
             failure: RewardExtension::Constant(2.0),
             truncation: RewardExtension::Constant(3.0),
+            ..AbsorbingReward::default()
         };
         assert_eq!(
             rule.for_status(Status::Terminated { success: true }),

@@ -13,6 +13,7 @@ use crate::{Error, Result};
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub enum Solver {
     /// Cholesky factorization (faer LLᵀ), O(n³/3). If the system is not numerically
     /// positive definite (a non-positive pivot, or pivots spanning more than `1/(n·ε)`),
@@ -95,6 +96,10 @@ pub struct Ridge {
     pub fit_intercept: bool,
     /// How to solve the normal equations.
     pub solver: Solver,
+    /// Keeps this struct open to new fields: build it with `..` from a preset
+    /// (`..Default::default()`), never field by field.
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub non_exhaustive: crate::NonExhaustive,
 }
 
 impl Default for Ridge {
@@ -113,6 +118,7 @@ impl Default for Ridge {
             solver: Solver::CholeskyOrPseudoInverse {
                 rcond: Solver::DEFAULT_RCOND,
             },
+            non_exhaustive: crate::NonExhaustive::default(),
         }
     }
 }
@@ -181,6 +187,7 @@ impl TryFrom<RidgeMirror> for Ridge {
             lambda: m.lambda,
             fit_intercept: m.fit_intercept,
             solver: m.solver,
+            non_exhaustive: crate::NonExhaustive::default(),
         };
         ridge.validate()?;
         Ok(ridge)

@@ -250,6 +250,7 @@ pub enum SolverUsed {
 /// # Ok::<(), resq::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct FitDiagnostics {
     /// Samples accumulated at solve time.
     pub samples: usize,

@@ -36,6 +36,7 @@ use rand::Rng;
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub enum Activation {
     /// tanh by the vectorized [`fast_tanh`] (≤ [`FAST_TANH_MAX_ABS_ERROR`] from `f64::tanh`).
     #[default]
@@ -53,6 +54,7 @@ pub enum Activation {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub enum WeightStorage {
     /// Sparse below a measured density crossover (≈ 35 % for single-magnitude W, ≈ 15 %
     /// otherwise) and for n > 4096; dense above.
@@ -118,6 +120,10 @@ pub struct ReservoirConfig {
     /// How the spectral radius is measured.
     #[cfg_attr(feature = "serde", serde(default))]
     pub spectral: SpectralMethod,
+    /// Keeps this struct open to new fields: build it with `..` from a preset
+    /// (`..Default::default()`), never field by field.
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub non_exhaustive: crate::NonExhaustive,
 }
 
 impl Default for ReservoirConfig {
@@ -148,6 +154,7 @@ impl ReservoirConfig {
             activation: Activation::Tanh,
             storage: WeightStorage::Auto,
             spectral: SpectralMethod::Auto,
+            non_exhaustive: crate::NonExhaustive::default(),
         }
     }
 
