@@ -420,19 +420,18 @@ fn the_agent_reservoir_puts_the_units_the_action_does_not_reach_first() {
 }
 
 #[test]
-fn mismatched_environment_is_rejected() {
+fn inputs_come_from_the_environment_and_mismatched_actions_are_rejected() {
     let env = CuedTMaze::new(4);
-    let err = FittedQ::new(small_config(5), &env).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            Error::DimensionMismatch {
-                expected: 4,
-                found: 5,
-                ..
-            }
-        ),
-        "{err:?}"
+    // A wrong input count in the config is replaced by observation dim + action width,
+    // and the agent then builds the same reservoir as a correct config would.
+    let derived = FittedQ::new(small_config(5), &env).unwrap();
+    let correct = FittedQ::new(small_config(4), &env).unwrap();
+    assert_eq!(derived.reservoir().inputs(), 4);
+    assert_eq!(derived.config().reservoir.inputs, 4);
+    assert_eq!(derived.config(), correct.config());
+    assert_eq!(
+        derived.reservoir().input_weights(),
+        correct.reservoir().input_weights()
     );
     let config = FittedQConfig {
         actions: resq::ActionEncoding::Scalar(vec![-1.0, 1.0]),

@@ -150,7 +150,8 @@ impl ActionEncoding {
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct FittedQConfig {
-    /// The critic's reservoir.
+    /// The critic's reservoir. Its `inputs` is derived by [`FittedQ::new`](crate::FittedQ::new)
+    /// (observation dimension + action width); the value given here is replaced.
     pub reservoir: ReservoirConfig,
     /// The readout's regression.
     pub ridge: Ridge,

@@ -97,18 +97,41 @@ impl FittedQ {
     /// [`reservoir`](Self::reservoir)); the readout starts at zero (every action scores
     /// 0, so the first greedy choices are uniform).
     ///
+    /// The reservoir's input count is derived, not asked for: it is set to
+    /// `env.observation_dim()` + the action encoding's width, whatever
+    /// `config.reservoir.inputs` says ([`config`](Self::config) reports the derived value).
+    ///
     /// # Errors
     ///
-    /// Validation errors of `config`; [`Error::DimensionMismatch`](crate::Error::DimensionMismatch) if the reservoir's
-    /// inputs are not `env.observation_dim()` + the action width, or the encoding's
-    /// number of actions differs from the environment's.
+    /// Validation errors of `config`; [`Error::DimensionMismatch`](crate::Error::DimensionMismatch)
+    /// if the encoding's number of actions differs from the environment's;
+    /// [`Error::InvalidParameter`](crate::Error::InvalidParameter) (`inputs`) if the
+    /// observation dimension plus the action width overflows.
     ///
     /// ```
-    /// # let (_, env) = resq::fitted_q::doc_agent();
-    /// let config = resq::FittedQConfig::paper(); // 10 inputs; the doc env has 2 + 1
-    /// assert!(matches!(resq::FittedQ::new(config, &env), Err(resq::Error::DimensionMismatch { .. })));
+    /// # let (_, env) = resq::fitted_q::doc_agent(); // 2 observations, 1 action input
+    /// let config = resq::FittedQConfig {
+    ///     reservoir: resq::ReservoirConfig { units: 20, ..resq::ReservoirConfig::paper() },
+    ///     ..resq::FittedQConfig::paper()
+    /// };
+    /// let agent = resq::FittedQ::new(config, &env)?;
+    /// assert_eq!(agent.reservoir().inputs(), 3);
+    /// assert_eq!(agent.config().reservoir.inputs, 3);
+    /// # Ok::<(), resq::Error>(())
     /// ```
-    pub fn new<E: Environment + ?Sized>(config: FittedQConfig, env: &E) -> Result<Self> {
+    pub fn new<E: Environment + ?Sized>(mut config: FittedQConfig, env: &E) -> Result<Self> {
+        config.reservoir.inputs = env
+            .observation_dim()
+            .checked_add(config.actions.width())
+            .ok_or_else(|| crate::Error::InvalidParameter {
+                name: "inputs",
+                value: format!(
+                    "{} observations + {} action inputs",
+                    env.observation_dim(),
+                    config.actions.width()
+                ),
+                expected: "a sum that fits in usize",
+            })?;
         config.validate()?;
         let reservoir = config
             .reservoir
