@@ -69,6 +69,21 @@ pub enum Error {
         /// How many there are.
         available: usize,
     },
+    /// Removing samples from [`NormalEquations`](crate::NormalEquations) would leave a
+    /// negative sum of squares: the removed samples were not (all) added. Detected when the
+    /// deficit exceeds rounding (a relative 1e-6 of the sums involved); a removed row that
+    /// is tiny next to the accumulated ones cannot be told from rounding.
+    #[error(
+        "removing these samples would leave a negative sum of squares for feature {feature} \
+         ({remaining:e}): they were not all added"
+    )]
+    RemovedMoreThanAdded {
+        /// The feature (column of the Gram matrix; `n_features` is the intercept's column
+        /// of ones).
+        feature: usize,
+        /// The diagonal entry `Σ w x²` the removal would leave.
+        remaining: f64,
+    },
     /// An iterative method did not converge.
     #[error("{what} did not converge in {iterations} iterations (last residual {residual:e})")]
     NoConvergence {

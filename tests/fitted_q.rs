@@ -483,3 +483,21 @@ fn trained_agent_round_trips_through_json_and_rejects_tampering() {
         "config and reservoir disagree"
     );
 }
+
+#[test]
+fn overflowing_returns_name_the_returns_and_drop_the_episode() {
+    // Each reward is finite, but 8 of them summed over the horizon overflow f64.
+    let mut env = FixedLength::new(20);
+    env.step_cost = 1e308;
+    let mut agent = FittedQ::new(small_config(3), &env).unwrap();
+    let err = agent.run(&mut env, 50, &mut ()).unwrap_err();
+    match err {
+        Error::NotFinite { what, index } => {
+            assert!(what.starts_with("h-step returns"), "{what}");
+            assert!(index < 20);
+        }
+        other => panic!("expected NotFinite for the returns, got {other:?}"),
+    }
+    // The episode's samples were dropped: nothing non-finite reached the window.
+    assert_eq!(agent.window_samples(), 0);
+}

@@ -782,3 +782,38 @@ fn threaded_batches_agree_with_sequential_ones() {
         })
     ));
 }
+
+#[test]
+fn removing_samples_that_were_never_added_is_an_error_and_changes_nothing() {
+    let mut eq = NormalEquations::new(2, 1).unwrap();
+    eq.add(&[1.0, 0.5], &[1.0]).unwrap();
+    eq.add(&[0.2, -0.3], &[0.0]).unwrap();
+    let before = (eq.samples(), eq.gram(0, 0), eq.gram(1, 1), eq.cross(0, 0));
+    // Feature 0 holds 1.0² + 0.2² = 1.04; removing a row with x0 = 3 would leave −7.96.
+    match eq.remove(&[3.0, 0.0], &[0.0]) {
+        Err(Error::RemovedMoreThanAdded { feature, remaining }) => {
+            assert_eq!(feature, 0);
+            assert!((remaining - (1.04 - 9.0)).abs() < 1e-12, "{remaining}");
+        }
+        other => panic!("expected RemovedMoreThanAdded, got {other:?}"),
+    }
+    let batch: [f32; 4] = [0.0, 0.0, 0.0, 5.0];
+    assert!(matches!(
+        eq.remove_batch(&batch, &[0.0, 0.0]),
+        Err(Error::RemovedMoreThanAdded { feature: 1, .. })
+    ));
+    let mut other = NormalEquations::new(2, 1).unwrap();
+    let foreign = other.batch_sums(&[4.0f32, 4.0], &[1.0]).unwrap();
+    assert!(matches!(
+        eq.remove_sums(&foreign),
+        Err(Error::RemovedMoreThanAdded { feature: 0, .. })
+    ));
+    assert_eq!(
+        (eq.samples(), eq.gram(0, 0), eq.gram(1, 1), eq.cross(0, 0)),
+        before
+    );
+    // Removing what was added, in another grouping, is still fine.
+    eq.remove_batch(&[1.0, 0.5, 0.2, -0.3], &[1.0, 0.0])
+        .unwrap();
+    assert_eq!(eq.samples(), 0);
+}

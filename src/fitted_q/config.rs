@@ -272,7 +272,8 @@ impl FittedQConfig {
                 expected: "at least 1 decision",
             });
         }
-        let batches = self.window.div_ceil(self.retrain_every) + 1;
+        // Saturating: a window of u64::MAX decisions must not wrap to a small count.
+        let batches = self.window.div_ceil(self.retrain_every).saturating_add(1);
         if self.eviction == WindowEviction::Batch && batches > MAX_WINDOW_BATCHES {
             return Err(Error::InvalidParameter {
                 name: "eviction",
@@ -364,6 +365,13 @@ mod tests {
             ..paper()
         };
         assert_eq!(tripped(too_many_batches), "eviction");
+        let endless_window = FittedQConfig {
+            window: u64::MAX,
+            retrain_every: 1,
+            eviction: WindowEviction::Batch,
+            ..paper()
+        };
+        assert_eq!(tripped(endless_window), "eviction");
         let absorbing = AbsorbingReward {
             failure: RewardExtension::Constant(f64::INFINITY),
             ..AbsorbingReward::default()

@@ -397,7 +397,7 @@ impl FittedQ {
         };
         let mut flow = observer.decision(&report);
         if step.status.is_done() {
-            flow = merge(flow, self.finish_episode(step.status, observer));
+            flow = merge(flow, self.finish_episode(step.status, observer)?);
         }
         let next_epsilon = self.config.epsilon.epsilon(self.decisions);
         if next_epsilon != epsilon {
@@ -413,11 +413,13 @@ impl FittedQ {
         Ok((report, flow))
     }
 
+    /// Labels the episode's samples and ends it; on an overflowing return the episode is
+    /// abandoned (its samples dropped) and the error returned.
     fn finish_episode<O: Observer + ?Sized>(
         &mut self,
         status: Status,
         observer: &mut O,
-    ) -> ControlFlow<()> {
+    ) -> Result<ControlFlow<()>> {
         let report = EpisodeReport {
             episode: self.episodes,
             start_decision: self.episode_start,
@@ -426,15 +428,15 @@ impl FittedQ {
             status,
             samples: self.episode.samples(),
         };
+        self.episodes += 1;
+        self.episode_active = false;
         self.episode.finish_into(
             &mut self.window,
             self.config.absorbing.for_status(status),
             self.config.horizon,
             self.config.discount,
-        );
-        self.episodes += 1;
-        self.episode_active = false;
-        observer.episode_ended(&report)
+        )?;
+        Ok(observer.episode_ended(&report))
     }
 
     /// Refits the readout on the window's samples now (it also happens automatically

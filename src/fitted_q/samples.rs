@@ -196,13 +196,18 @@ impl EpisodeBuffer {
     }
 
     /// Labels the samples with their h-step returns and moves them into `window`.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`](crate::Error::NotFinite) if a return overflows (finite rewards whose sum over the
+    /// horizon does not fit in f64); the episode's samples are then dropped, `window` is
+    /// unchanged.
     pub(crate) fn finish_into(
         &mut self,
         window: &mut SampleWindow,
         extension: RewardExtension,
         horizon: usize,
         discount: f64,
-    ) {
+    ) -> Result<()> {
         self.targets.resize(self.rewards.len(), 0.0);
         h_step_returns(
             &self.rewards,
@@ -211,12 +216,20 @@ impl EpisodeBuffer {
             discount,
             &mut self.targets,
         );
+        if let Err(e) = crate::error::check_finite(
+            "h-step returns (the episode's rewards overflow when summed over the horizon; index = episode step)",
+            &self.targets,
+        ) {
+            self.clear();
+            return Err(e);
+        }
         let units = window.units;
         for (i, (&step, &decision)) in self.steps.iter().zip(&self.decisions).enumerate() {
             let state = &self.states[i * units..(i + 1) * units];
             window.push(state, self.targets[step], decision);
         }
         self.clear();
+        Ok(())
     }
 }
 

@@ -715,7 +715,8 @@ impl NormalEquations {
     ///
     /// # Errors
     /// [`Error::NotFinite`] naming the running sums (index into the Gram matrix, then
-    /// `MᵀY`); nothing is changed.
+    /// `MᵀY`); for a removal, [`Error::RemovedMoreThanAdded`] if a diagonal entry would
+    /// go negative beyond rounding. Nothing is changed.
     fn check_fold_is_finite(
         &self,
         gram: impl Fn(usize) -> f64,
@@ -723,6 +724,21 @@ impl NormalEquations {
         sign: f64,
     ) -> Result<()> {
         let m = self.n_features + 1;
+        if sign < 0.0 {
+            // Same rows removed in another grouping (or as f32) leave ≲ 1e-7 of rounding; samples
+            // that were never added leave a deficit of their own size.
+            const ROUNDING: f64 = 1e-6;
+            for feature in 0..m {
+                let (kept, removed) = (
+                    self.gram.value(feature * m + feature),
+                    gram(feature * m + feature),
+                );
+                let remaining = kept - removed;
+                if remaining < -ROUNDING * kept.abs().max(removed.abs()) {
+                    return Err(Error::RemovedMoreThanAdded { feature, remaining });
+                }
+            }
+        }
         let bad = first_bad_sum(
             m,
             m * self.n_outputs,

@@ -104,6 +104,8 @@ pub struct FixedLength {
     pub fail_at: Option<usize>,
     /// Report a NaN observation after this global step count, once.
     pub nan_at: Option<usize>,
+    /// The cost of a step that does not succeed (reward −cost).
+    pub step_cost: f64,
     pub steps: usize,
     t: usize,
 }
@@ -115,6 +117,7 @@ impl FixedLength {
             forced: false,
             fail_at: None,
             nan_at: None,
+            step_cost: 1.0,
             steps: 0,
             t: 0,
         }
@@ -175,7 +178,11 @@ impl Environment for FixedLength {
             Status::Running
         };
         Ok(Step {
-            reward: if status.is_success() { 0.0 } else { -1.0 },
+            reward: if status.is_success() {
+                0.0
+            } else {
+                -self.step_cost
+            },
             status,
         })
     }
