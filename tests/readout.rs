@@ -817,3 +817,58 @@ fn removing_samples_that_were_never_added_is_an_error_and_changes_nothing() {
         .unwrap();
     assert_eq!(eq.samples(), 0);
 }
+
+#[test]
+fn predictions_that_overflow_are_errors_not_infinities() {
+    let r = Readout::new(vec![1e308, 1e308], vec![0.0]).unwrap();
+    let x = [1.0, 1.0]; // finite, but 1e308 + 1e308 overflows
+    let prediction_overflow = |e: Error| match e {
+        Error::NotFinite { what, index: 0 } => assert!(what.starts_with("prediction"), "{what}"),
+        other => panic!("expected an overflowing prediction, got {other:?}"),
+    };
+    prediction_overflow(r.predict(&x).unwrap_err());
+    prediction_overflow(r.predict_scalar(&x).unwrap_err());
+    prediction_overflow(r.predict_batch(&x).unwrap_err());
+    let mut out = [0.0];
+    prediction_overflow(r.predict_into(&x, &mut out).unwrap_err());
+    // The same readout on a state that does not overflow answers.
+    assert_eq!(r.predict(&[1.0, -1.0]).unwrap(), vec![0.0]);
+}
+
+#[test]
+#[should_panic(expected = "Readout::score: state length")]
+fn score_with_a_short_state_panics_in_every_build() {
+    let r = Readout::new(vec![1.0, 2.0, 3.0], vec![0.0]).unwrap();
+    let _ = r.score(0, &[1.0, 2.0]);
+}
+
+#[test]
+fn a_solve_that_overflows_names_lambda_or_the_solution() {
+    // λ so large that λ + Σx² overflows (Σx² = 1e300): the user's λ is named.
+    let mut big_states = NormalEquations::new(2, 1).unwrap();
+    big_states.add(&[1e150, 1.0], &[1.0]).unwrap();
+    let huge_lambda = Ridge {
+        lambda: f64::MAX,
+        ..Ridge::default()
+    };
+    let r = big_states.solve(&huge_lambda);
+    assert!(
+        matches!(r, Err(Error::InvalidParameter { name: "lambda", .. })),
+        "{r:?}"
+    );
+    // Targets of 1e306 from states of 1e-3 with a tiny ridge: the weights (1e309) overflow, and the error says the
+    // solve overflowed (not that the user passed non-finite weights).
+    let mut eq = NormalEquations::new(2, 1).unwrap();
+    for t in 0..10 {
+        let t = t as f64;
+        eq.add(&[1e-3 * t, 1e-3 * (t * 0.7).sin()], &[1e306 * t]).unwrap();
+    }
+    match eq.solve(&Ridge {
+        lambda: 1e-300,
+        ..Ridge::default()
+    }) {
+        Err(Error::NotFinite { what, .. }) => assert!(what.starts_with("solution"), "{what}"),
+        Ok(r) => panic!("expected an overflowing solve, got weights {:?}", r.weights()),
+        Err(other) => panic!("expected NotFinite for the solution, got {other:?}"),
+    }
+}

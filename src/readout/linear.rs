@@ -195,7 +195,8 @@ impl Readout {
     ///
     /// # Errors
     /// [`Error::DimensionMismatch`] if `x.len() != n_features`, [`Error::NotFinite`] for
-    /// NaN/∞ in `x`.
+    /// NaN/∞ in `x`, or naming the prediction if finite inputs overflow it (never a
+    /// silent ∞).
     ///
     /// ```
     /// let r = resq::Readout::new(vec![1.0, -1.0], vec![2.0])?;
@@ -212,7 +213,8 @@ impl Readout {
     ///
     /// # Errors
     /// As [`predict`](Self::predict), plus [`Error::DimensionMismatch`] if
-    /// `out.len() != n_outputs`; `out` is then untouched.
+    /// `out.len() != n_outputs`; `out` is then untouched (after an overflowing prediction
+    /// it holds the non-finite values).
     ///
     /// ```
     /// let r = resq::Readout::new(vec![1.0, 0.0, 0.0, 1.0], vec![0.0, 1.0])?;
@@ -228,14 +230,15 @@ impl Readout {
         for (o, y) in out.iter_mut().enumerate() {
             *y = self.score(o, x);
         }
-        Ok(())
+        check_finite("prediction (finite inputs, but the weighted sum overflows f64)", out)
     }
 
     /// The single output of a one-output readout (the Q-value fast path). O(n).
     ///
     /// # Errors
     /// [`Error::DimensionMismatch`] if `n_outputs != 1` (what = `"outputs"`) or
-    /// `x.len() != n_features`; [`Error::NotFinite`] for NaN/∞.
+    /// `x.len() != n_features`; [`Error::NotFinite`] for NaN/∞ in `x`, or for an
+    /// overflowing prediction.
     ///
     /// ```
     /// let r = resq::Readout::new(vec![2.0], vec![1.0])?;
@@ -246,7 +249,9 @@ impl Readout {
         check_len("outputs", 1, self.n_outputs())?;
         check_len("state", self.n_features, x.len())?;
         check_finite("state", x)?;
-        Ok(self.score(0, x))
+        let y = self.score(0, x);
+        check_finite("prediction (finite inputs, but the weighted sum overflows f64)", &[y])?;
+        Ok(y)
     }
 
     /// Predictions for T states, `xs` row-major T × n_features; returns T × n_outputs
@@ -254,7 +259,8 @@ impl Readout {
     ///
     /// # Errors
     /// [`Error::DimensionMismatch`] if `xs.len()` is not a multiple of n_features,
-    /// [`Error::NotFinite`] for NaN/∞.
+    /// [`Error::NotFinite`] for NaN/∞ in `xs`, or for an overflowing prediction (index
+    /// into the returned T × n_outputs values).
     ///
     /// ```
     /// let r = resq::Readout::new(vec![1.0, 1.0], vec![0.0])?;
@@ -279,15 +285,18 @@ impl Readout {
             1.0,
             Par::Seq,
         );
+        check_finite("prediction (finite inputs, but the weighted sum overflows f64)", &out)?;
         Ok(out)
     }
 
     /// Output `output` for state `x`: `W_out[output] · x + b_out[output]`, unchecked and
     /// allocation-free for the hot path (FittedQ scores candidate states with it). O(n).
     ///
+    /// Unlike [`predict`](Self::predict) it does not check `x` for NaN/∞ nor the result
+    /// for overflow: finite inputs can give ±∞ (the caller's contract).
+    ///
     /// # Panics
-    /// If `output ≥ n_outputs`. A wrong `x.len()` is caught by a `debug_assert!` only
-    /// (release builds then use the shorter length).
+    /// If `output ≥ n_outputs` or `x.len() != n_features`.
     ///
     /// ```
     /// let r = resq::Readout::new(vec![1.0, 2.0, 3.0], vec![1.0])?;
@@ -296,7 +305,7 @@ impl Readout {
     /// ```
     #[inline]
     pub fn score(&self, output: usize, x: &[f64]) -> f64 {
-        debug_assert_eq!(x.len(), self.n_features, "state length");
+        assert_eq!(x.len(), self.n_features, "Readout::score: state length");
         let n = self.n_features;
         let w = &self.weights[output * n..(output + 1) * n];
         crate::simd::dot(w, x) + self.intercept[output]

@@ -41,6 +41,13 @@ impl NormalEquations {
             });
         }
         let (a, b) = self.system(ridge);
+        if (0..a.nrows()).any(|i| !a[(i, i)].is_finite()) {
+            return Err(Error::InvalidParameter {
+                name: "lambda",
+                value: ridge.lambda.to_string(),
+                expected: "small enough that λ plus the Gram diagonal stays finite",
+            });
+        }
         let (x, rank, condition, used) = match ridge.solver {
             Solver::Cholesky => match cholesky_solve(&a, &b) {
                 Some((x, cond)) => (x, a.nrows(), cond, SolverUsed::Cholesky),
@@ -58,6 +65,15 @@ impl NormalEquations {
                 }
             },
         };
+        if let Some(index) = (0..x.ncols())
+            .flat_map(|o| (0..x.nrows()).map(move |i| (i, o)))
+            .position(|(i, o)| !x[(i, o)].is_finite())
+        {
+            return Err(Error::NotFinite {
+                what: "solution of the normal equations (the solve overflowed: change lambda or rescale the data; index = output · size + row)",
+                index,
+            });
+        }
         let n = self.n_features;
         let n_o = self.n_outputs;
         let mut weights = vec![0.0; n_o * n];
