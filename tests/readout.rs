@@ -861,14 +861,18 @@ fn a_solve_that_overflows_names_lambda_or_the_solution() {
     let mut eq = NormalEquations::new(2, 1).unwrap();
     for t in 0..10 {
         let t = t as f64;
-        eq.add(&[1e-3 * t, 1e-3 * (t * 0.7).sin()], &[1e306 * t]).unwrap();
+        eq.add(&[1e-3 * t, 1e-3 * (t * 0.7).sin()], &[1e306 * t])
+            .unwrap();
     }
     match eq.solve(&Ridge {
         lambda: 1e-300,
         ..Ridge::default()
     }) {
         Err(Error::NotFinite { what, .. }) => assert!(what.starts_with("solution"), "{what}"),
-        Ok(r) => panic!("expected an overflowing solve, got weights {:?}", r.weights()),
+        Ok(r) => panic!(
+            "expected an overflowing solve, got weights {:?}",
+            r.weights()
+        ),
         Err(other) => panic!("expected NotFinite for the solution, got {other:?}"),
     }
 }

@@ -1003,3 +1003,55 @@ fn build_timing() {
         println!("n={units} effective {eff} in {:?}", t.elapsed());
     }
 }
+
+#[test]
+fn draws_that_are_not_finite_are_errors_naming_the_distribution() {
+    let p = || small(20, 2);
+    // N(0, f64::MAX) draws ±∞ for |z| > 1: the bias is named, not a later NaN state.
+    let infinite_bias = WeightDistribution::Normal {
+        mean: 0.0,
+        std_dev: f64::MAX,
+    };
+    invalid(
+        ReservoirConfig {
+            bias: infinite_bias.clone(),
+            ..p()
+        },
+        "bias",
+    );
+    invalid(
+        ReservoirConfig {
+            input_weights: infinite_bias,
+            ..p()
+        },
+        "input_weights",
+    );
+    // high − low overflows: the draws are infinite, and the weights are named.
+    invalid(
+        ReservoirConfig {
+            weights: WeightDistribution::Uniform {
+                low: -1e308,
+                high: 1e308,
+            },
+            ..p()
+        },
+        "weights",
+    );
+}
+
+#[test]
+fn huge_but_finite_recurrent_weights_are_rescaled_like_any_other() {
+    // ±1e308 entries overflow a row sum, but only W's shape matters before the
+    // rescaling: the reservoir is the ±1 one, bit for bit.
+    let huge = ReservoirConfig {
+        weights: WeightDistribution::Discrete {
+            values: vec![-1e308, 1e308],
+            probabilities: vec![0.5, 0.5],
+        },
+        ..small(60, 2)
+    };
+    let a = huge.build(&mut seeded_rng(4)).unwrap();
+    let b = small(60, 2).build(&mut seeded_rng(4)).unwrap();
+    assert!((a.spectral_radius() - 0.9).abs() < 1e-9);
+    assert_eq!(a.weights_dense(), b.weights_dense());
+}

@@ -230,7 +230,10 @@ impl Readout {
         for (o, y) in out.iter_mut().enumerate() {
             *y = self.score(o, x);
         }
-        check_finite("prediction (finite inputs, but the weighted sum overflows f64)", out)
+        check_finite(
+            "prediction (finite inputs, but the weighted sum overflows f64)",
+            out,
+        )
     }
 
     /// The single output of a one-output readout (the Q-value fast path). O(n).
@@ -250,7 +253,10 @@ impl Readout {
         check_len("state", self.n_features, x.len())?;
         check_finite("state", x)?;
         let y = self.score(0, x);
-        check_finite("prediction (finite inputs, but the weighted sum overflows f64)", &[y])?;
+        check_finite(
+            "prediction (finite inputs, but the weighted sum overflows f64)",
+            &[y],
+        )?;
         Ok(y)
     }
 
@@ -285,7 +291,10 @@ impl Readout {
             1.0,
             Par::Seq,
         );
-        check_finite("prediction (finite inputs, but the weighted sum overflows f64)", &out)?;
+        check_finite(
+            "prediction (finite inputs, but the weighted sum overflows f64)",
+            &out,
+        )?;
         Ok(out)
     }
 

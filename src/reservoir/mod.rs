@@ -242,8 +242,10 @@ impl ReservoirConfig {
             &mut streams.stream(Stream::InputValues),
         )
         .to_dense();
+        check_drawn("input_weights", &w_in)?;
         let mut bias_rng = streams.stream(Stream::Bias);
-        let bias = (0..n).map(|_| self.bias.sample(&mut bias_rng)).collect();
+        let bias: Vec<f64> = (0..n).map(|_| self.bias.sample(&mut bias_rng)).collect();
+        check_drawn("bias", &bias)?;
         let effective = known_effective_radius(&w, rho, self.leak_rate);
         Ok(Reservoir::assemble(
             self.clone(),
@@ -276,10 +278,20 @@ impl ReservoirConfig {
             &mut streams.stream(Stream::Pattern),
             &mut streams.stream(Stream::Values),
         );
+        check_drawn("weights", &w.values)?;
+        // |W x| ≤ largest · (row length) · |x|: if that bound overflows, so would the
+        // spectral run's products. Only the shape of W matters before the rescaling, so
+        // such a W is first divided by its largest entry (other Ws are left untouched,
+        // bit for bit).
+        let mut largest = w.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let longest_row = w.row_ptr.windows(2).map(|r| r[1] - r[0]).max().unwrap_or(0);
+        if !(largest * longest_row as f64).is_finite() {
+            w.values.iter_mut().for_each(|v| *v /= largest);
+            largest = 1.0;
+        }
         let rho0 = measure_radius(&w, 0.0, self.spectral)?;
         // A nilpotent W measures as rounding noise, not exactly 0: rescaling that noise to
         // the target would blow W up by orders of magnitude.
-        let largest = w.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         if rho0.is_nan() || rho0 <= 1e-8 * largest {
             return Err(Error::InvalidParameter {
                 name: "spectral_radius",
@@ -290,6 +302,23 @@ impl ReservoirConfig {
         let scale = self.spectral_radius / rho0;
         w.values.iter_mut().for_each(|v| *v *= scale);
         Ok((w, rho0 * scale))
+    }
+}
+
+/// [`Error::InvalidParameter`] naming the config field whose distribution drew a NaN or
+/// infinite value (e.g. `Normal { std_dev: f64::MAX }`): such a reservoir would give NaN
+/// states, and could not be saved and loaded back.
+fn check_drawn(role: &'static str, values: &[f64]) -> Result<()> {
+    match values.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(index) => Err(Error::InvalidParameter {
+            name: role,
+            value: format!(
+                "a distribution that drew {} at index {index}",
+                values[index]
+            ),
+            expected: "a distribution whose draws are finite",
+        }),
     }
 }
 
