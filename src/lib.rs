@@ -37,7 +37,7 @@
 //!
 //! [`FittedQ`] runs approximate policy iteration on any [`Environment`]: ε-greedy
 //! decisions scored through the reservoir, h-step return targets at every episode's end,
-//! and a sliding-window refit every `retrain_every` decisions (DESIGN.md §3). The e-puck
+//! and a sliding-window refit every `retrain_every` decisions ([`fitted_q`] lists the steps). The e-puck
 //! task of the paper is the `tmaze_epuck` example.
 //!
 //! ```

@@ -1,4 +1,4 @@
-//! Integration tests of the Reservoir (issue 2): eq. (5) by hand, spectral radius,
+//! Integration tests of the Reservoir: eq. (5) by hand, spectral radius,
 //! weight statistics, candidates, boundedness, validation, serde, value stability.
 
 use resq::init::WeightDistribution;

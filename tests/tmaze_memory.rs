@@ -1,4 +1,4 @@
-//! The memory test of issue 4: a discrete cued T-maze that a reservoir critic solves and
+//! The memory test: a discrete cued T-maze that a reservoir critic solves and
 //! a memoryless one (W = 0) cannot. With W = 0 the history term (1 − α)x is the same for
 //! every candidate action, so the greedy choice depends only on the current observation,
 //! which is identical at the junction for both cues.

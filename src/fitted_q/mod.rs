@@ -2,7 +2,7 @@
 //!
 //! An ε-greedy agent whose Q(s̃, a) is a [`Reservoir`] fed `[observation, action
 //! encoding]` followed by a linear [`Readout`], retrained in batch from its own experience.
-//! Per decision (DESIGN.md §3):
+//! Per decision (the loop is described in `docs/ARCHITECTURE.md`):
 //!
 //! 1. read the observation; 2. score every allowed action with one recurrent product
 //!    ([`Reservoir::candidates`]); 3. with probability ε take a uniformly random allowed

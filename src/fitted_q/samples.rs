@@ -43,7 +43,7 @@ impl RewardExtension {
 }
 
 /// The rule that extends rewards past an episode's end, per way of ending
-/// (DESIGN.md §3 step 7).
+/// (step 7 of the loop in the [module docs](crate::fitted_q)).
 ///
 /// The default is the paper's reading: after success the goal is absorbing with reward 0;
 /// after a failure (crash) or a truncation (time-out) the step reward goes on for ever. That
