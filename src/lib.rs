@@ -42,7 +42,7 @@
 //!
 //! ```
 //! use resq::{EpsilonSchedule, FittedQ, FittedQConfig, ReservoirConfig};
-//! # let (_, mut env) = resq::fitted_q::doc_agent(); // a 5-cell corridor, 2 observations
+//! # let (_, mut env) = resq_doc_support::doc_agent(); // a 5-cell corridor, 2 observations
 //! let config = FittedQConfig {
 //!     reservoir: ReservoirConfig { units: 50, inputs: 3, ..ReservoirConfig::paper() },
 //!     epsilon: EpsilonSchedule::new(vec![0.5, 0.1], vec![2_000, 4_000])?,

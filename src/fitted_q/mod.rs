@@ -14,7 +14,6 @@
 //!    O(new · n²) per refit, not O(window · n²)).
 
 mod config;
-mod doc_support;
 mod observe;
 mod policy;
 mod samples;
@@ -26,8 +25,6 @@ use std::time::Instant;
 use rand::SeedableRng;
 
 pub use config::{ActionEncoding, FittedQConfig, MAX_WINDOW_BATCHES};
-#[doc(hidden)]
-pub use doc_support::{DocCorridor, doc_agent};
 pub use observe::{
     DecisionKind, DecisionReport, EpisodeReport, EpsilonChange, Observer, RefitReport, RunSummary,
     StopReason, Timings,
@@ -45,7 +42,7 @@ use crate::{Environment, NormalEquations, Readout, Reservoir, Result, SeededRng,
 ///
 /// ```
 /// use resq::{FittedQ, FittedQConfig, ReservoirConfig, EpsilonSchedule};
-/// # let (_, mut env) = resq::fitted_q::doc_agent();
+/// # let (_, mut env) = resq_doc_support::doc_agent();
 /// let config = FittedQConfig {
 ///     reservoir: ReservoirConfig { units: 30, inputs: 3, ..ReservoirConfig::paper() },
 ///     epsilon: EpsilonSchedule::constant(0.3).unwrap(),
@@ -109,7 +106,7 @@ impl FittedQ {
     /// observation dimension plus the action width overflows.
     ///
     /// ```
-    /// # let (_, env) = resq::fitted_q::doc_agent(); // 2 observations, 1 action input
+    /// # let (_, env) = resq_doc_support::doc_agent(); // 2 observations, 1 action input
     /// let config = resq::FittedQConfig {
     ///     reservoir: resq::ReservoirConfig { units: 20, ..resq::ReservoirConfig::paper() },
     ///     ..resq::FittedQConfig::paper()
@@ -166,7 +163,7 @@ impl FittedQ {
     /// The configuration.
     ///
     /// ```
-    /// # let (agent, _) = resq::fitted_q::doc_agent();
+    /// # let (agent, _) = resq_doc_support::doc_agent();
     /// assert_eq!(agent.config().reservoir.units, agent.reservoir().units());
     /// ```
     pub fn config(&self) -> &FittedQConfig {
@@ -178,7 +175,7 @@ impl FittedQ {
     /// (an equivalent network whose decisions compute fewer units).
     ///
     /// ```
-    /// # let (agent, _) = resq::fitted_q::doc_agent();
+    /// # let (agent, _) = resq_doc_support::doc_agent();
     /// assert_eq!(agent.reservoir().inputs(), 3);
     /// ```
     pub fn reservoir(&self) -> &Reservoir {
@@ -188,7 +185,7 @@ impl FittedQ {
     /// The current readout (zero before the first refit).
     ///
     /// ```
-    /// # let (agent, _) = resq::fitted_q::doc_agent();
+    /// # let (agent, _) = resq_doc_support::doc_agent();
     /// assert_eq!(agent.readout().n_outputs(), 1);
     /// ```
     pub fn readout(&self) -> &Readout {
@@ -198,7 +195,7 @@ impl FittedQ {
     /// The reservoir state after the last decision (zero at an episode's start).
     ///
     /// ```
-    /// # let (agent, _) = resq::fitted_q::doc_agent();
+    /// # let (agent, _) = resq_doc_support::doc_agent();
     /// assert_eq!(agent.state().len(), agent.reservoir().units());
     /// ```
     pub fn state(&self) -> &State {
@@ -208,7 +205,7 @@ impl FittedQ {
     /// Decisions made so far (the ε schedule's clock).
     ///
     /// ```
-    /// # let (agent, _) = resq::fitted_q::doc_agent();
+    /// # let (agent, _) = resq_doc_support::doc_agent();
     /// assert_eq!(agent.decisions(), 300);
     /// ```
     pub fn decisions(&self) -> u64 {
@@ -218,7 +215,7 @@ impl FittedQ {
     /// Episodes finished so far.
     ///
     /// ```
-    /// # let (agent, _) = resq::fitted_q::doc_agent();
+    /// # let (agent, _) = resq_doc_support::doc_agent();
     /// assert!(agent.episodes() > 0);
     /// ```
     pub fn episodes(&self) -> u64 {
@@ -228,7 +225,7 @@ impl FittedQ {
     /// ε for the next decision.
     ///
     /// ```
-    /// # let (agent, _) = resq::fitted_q::doc_agent();
+    /// # let (agent, _) = resq_doc_support::doc_agent();
     /// assert_eq!(agent.epsilon(), 0.3);
     /// ```
     pub fn epsilon(&self) -> f64 {
@@ -241,7 +238,7 @@ impl FittedQ {
     /// bins would not fit; see [`WindowEviction::Sample`]). In bytes.
     ///
     /// ```
-    /// # let (mut agent, mut env) = resq::fitted_q::doc_agent();
+    /// # let (mut agent, mut env) = resq_doc_support::doc_agent();
     /// agent.run(&mut env, 1_000, &mut ()).unwrap();
     /// // The doc agent: 30 units, a refit every 100 decisions, a window of 1 000.
     /// let per_bin = 8 * (agent.reservoir().units() + 1) * (agent.reservoir().units() + 2);
@@ -254,7 +251,7 @@ impl FittedQ {
     /// Labelled samples currently in the window.
     ///
     /// ```
-    /// # let (agent, _) = resq::fitted_q::doc_agent();
+    /// # let (agent, _) = resq_doc_support::doc_agent();
     /// assert!(agent.window_samples() > 0);
     /// ```
     pub fn window_samples(&self) -> usize {
@@ -264,7 +261,7 @@ impl FittedQ {
     /// The greedy policy of the current readout.
     ///
     /// ```
-    /// # let (agent, mut env) = resq::fitted_q::doc_agent();
+    /// # let (agent, mut env) = resq_doc_support::doc_agent();
     /// let eval = agent.policy().evaluate(&mut env, 2, &mut resq::seeded_rng(0)).unwrap();
     /// assert_eq!(eval.episodes.len(), 2);
     /// ```
@@ -279,7 +276,7 @@ impl FittedQ {
     /// A copy of what acting greedily needs (config, reservoir, readout), for saving.
     ///
     /// ```
-    /// # let (agent, _) = resq::fitted_q::doc_agent();
+    /// # let (agent, _) = resq_doc_support::doc_agent();
     /// assert_eq!(agent.trained().readout(), agent.readout());
     /// ```
     pub fn trained(&self) -> TrainedAgent {
@@ -303,7 +300,7 @@ impl FittedQ {
     /// previous readout stays in force.
     ///
     /// ```
-    /// # let (mut agent, mut env) = resq::fitted_q::doc_agent();
+    /// # let (mut agent, mut env) = resq_doc_support::doc_agent();
     /// let before = agent.decisions();
     /// let (report, _flow) = agent.step(&mut env, &mut ()).unwrap();
     /// assert_eq!(report.decision, before);
@@ -448,7 +445,7 @@ impl FittedQ {
     /// samples); the previous readout then stays in force.
     ///
     /// ```
-    /// # let (mut agent, _) = resq::fitted_q::doc_agent();
+    /// # let (mut agent, _) = resq_doc_support::doc_agent();
     /// let flow = agent.refit(&mut ()).unwrap();
     /// assert!(flow.is_continue());
     /// ```
@@ -505,7 +502,7 @@ impl FittedQ {
     /// As [`step`](Self::step); the run stops at the first error.
     ///
     /// ```
-    /// # let (mut agent, mut env) = resq::fitted_q::doc_agent();
+    /// # let (mut agent, mut env) = resq_doc_support::doc_agent();
     /// let s = agent.run(&mut env, 250, &mut ()).unwrap();
     /// assert_eq!(s.decisions, 250);
     /// assert_eq!(s.greedy + s.exploratory + s.forced, 250);
@@ -526,7 +523,7 @@ impl FittedQ {
     /// As [`step`](Self::step).
     ///
     /// ```
-    /// # let (mut agent, mut env) = resq::fitted_q::doc_agent();
+    /// # let (mut agent, mut env) = resq_doc_support::doc_agent();
     /// let s = agent.run_episode(&mut env, &mut ()).unwrap();
     /// assert_eq!(s.episodes, 1);
     /// ```

@@ -92,11 +92,22 @@ pub enum DecisionKind {
 /// One decision, as reported to [`Observer::decision`].
 ///
 /// ```
-/// let r = resq::DecisionReport {
-///     decision: 0, episode_step: 0, action: 1, kind: resq::DecisionKind::Forced,
-///     reward: -1.0, status: resq::Status::Running, epsilon: 0.9,
-/// };
-/// assert_eq!(r.action, 1);
+/// use std::ops::ControlFlow;
+/// use resq::fitted_q::DecisionReport;
+/// # let (mut agent, mut env) = resq_doc_support::doc_agent();
+/// struct Last(Option<DecisionReport>);
+/// impl resq::Observer for Last {
+///     fn decision(&mut self, r: &DecisionReport) -> ControlFlow<()> {
+///         self.0 = Some(*r);
+///         ControlFlow::Continue(())
+///     }
+/// }
+/// let mut last = Last(None);
+/// agent.run(&mut env, 10, &mut last)?;
+/// let r = last.0.unwrap();
+/// assert_eq!(r.decision, agent.decisions() - 1);
+/// assert!(r.action < 3);
+/// # Ok::<(), resq::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
@@ -120,11 +131,11 @@ pub struct DecisionReport {
 /// A finished episode.
 ///
 /// ```
-/// let r = resq::EpisodeReport {
-///     episode: 0, start_decision: 0, length: 3, total_reward: -2.0,
-///     status: resq::Status::Terminated { success: true }, samples: 1,
-/// };
-/// assert!(r.status.is_success());
+/// # let (agent, mut env) = resq_doc_support::doc_agent();
+/// let evaluation = agent.policy().evaluate(&mut env, 2, &mut resq::seeded_rng(0))?;
+/// let r = &evaluation.episodes[0];
+/// assert!(r.length > 0 && r.total_reward <= 0.0);
+/// # Ok::<(), resq::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -147,11 +158,21 @@ pub struct EpisodeReport {
 /// A refit of the readout.
 ///
 /// ```
-/// let r = resq::RefitReport {
-///     decision: 1500, samples: 120, added: 120, removed: 0, new_sample_mse: 4.0,
-///     elapsed: std::time::Duration::from_millis(2),
-/// };
-/// assert_eq!(r.samples, 120);
+/// use std::ops::ControlFlow;
+/// use resq::fitted_q::RefitReport;
+/// # let (mut agent, mut env) = resq_doc_support::doc_agent(); // refits every 100 decisions
+/// struct Refits(Vec<RefitReport>);
+/// impl resq::Observer for Refits {
+///     fn refit_done(&mut self, r: &RefitReport) -> ControlFlow<()> {
+///         self.0.push(*r);
+///         ControlFlow::Continue(())
+///     }
+/// }
+/// let mut refits = Refits(Vec::new());
+/// agent.run(&mut env, 200, &mut refits)?;
+/// assert_eq!(refits.0.len(), 2);
+/// assert!(refits.0.iter().all(|r| r.samples > 0 && r.decision % 100 == 0));
+/// # Ok::<(), resq::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
@@ -175,8 +196,29 @@ pub struct RefitReport {
 /// The ε schedule moved to a new phase.
 ///
 /// ```
-/// let c = resq::EpsilonChange { decision: 40_000, from: 0.9, to: 0.8 };
-/// assert!(c.to < c.from);
+/// use std::ops::ControlFlow;
+/// use resq::fitted_q::EpsilonChange;
+/// use resq::{EpsilonSchedule, FittedQ, FittedQConfig, ReservoirConfig};
+/// let mut env = resq_doc_support::DocCorridor::default();
+/// let config = FittedQConfig {
+///     reservoir: ReservoirConfig { units: 20, ..ReservoirConfig::paper() },
+///     epsilon: EpsilonSchedule::new(vec![0.9, 0.8], vec![50, 100])?,
+///     retrain_every: 50,
+///     window: 500,
+///     ..FittedQConfig::paper()
+/// };
+/// struct Changes(Vec<EpsilonChange>);
+/// impl resq::Observer for Changes {
+///     fn epsilon_changed(&mut self, c: &EpsilonChange) -> ControlFlow<()> {
+///         self.0.push(*c);
+///         ControlFlow::Continue(())
+///     }
+/// }
+/// let mut changes = Changes(Vec::new());
+/// FittedQ::new(config, &env)?.run(&mut env, 80, &mut changes)?;
+/// let c = changes.0[0];
+/// assert_eq!((c.decision, c.from, c.to), (50, 0.9, 0.8));
+/// # Ok::<(), resq::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]

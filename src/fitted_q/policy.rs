@@ -163,7 +163,7 @@ impl<'a> Policy<'a> {
     ///
     /// ```
     /// # use resq::*;
-    /// # let (agent, mut env) = resq::fitted_q::doc_agent();
+    /// # let (agent, mut env) = resq_doc_support::doc_agent();
     /// let mut rng = resq::seeded_rng(1);
     /// let mut states = Vec::new();
     /// let report = agent.policy().episode(&mut env, &mut rng, Some(&mut states)).unwrap();
@@ -212,7 +212,7 @@ impl<'a> Policy<'a> {
     /// As [`episode`](Self::episode).
     ///
     /// ```
-    /// # let (agent, mut env) = resq::fitted_q::doc_agent();
+    /// # let (agent, mut env) = resq_doc_support::doc_agent();
     /// let eval = agent.policy().evaluate(&mut env, 10, &mut resq::seeded_rng(3)).unwrap();
     /// assert_eq!(eval.episodes.len(), 10);
     /// assert!((0.0..=1.0).contains(&eval.success_rate()));
@@ -240,7 +240,6 @@ impl<'a> Policy<'a> {
 /// assert!(e.success_rate().is_nan());
 /// ```
 #[derive(Debug, Clone, PartialEq, Default)]
-#[non_exhaustive]
 pub struct Evaluation {
     /// One report per episode.
     pub episodes: Vec<EpisodeReport>,
@@ -293,7 +292,7 @@ pub(super) fn check_env_fits<E: Environment + ?Sized>(
 /// A trained agent: what is needed to act greedily, and to save and load.
 ///
 /// ```
-/// # let (agent, mut env) = resq::fitted_q::doc_agent();
+/// # let (agent, mut env) = resq_doc_support::doc_agent();
 /// let trained = agent.trained();
 /// let json = serde_json::to_string(&trained).unwrap();
 /// let loaded: resq::TrainedAgent = serde_json::from_str(&json).unwrap();
@@ -336,7 +335,7 @@ impl TrainedAgent {
     /// errors of `config`.
     ///
     /// ```
-    /// # let (agent, _env) = resq::fitted_q::doc_agent();
+    /// # let (agent, _env) = resq_doc_support::doc_agent();
     /// let t = agent.trained();
     /// let wrong = resq::Readout::zeros(3, 1);
     /// assert!(resq::TrainedAgent::new(t.config().clone(), t.reservoir().clone(), wrong).is_err());
@@ -370,7 +369,7 @@ impl TrainedAgent {
     /// The greedy policy.
     ///
     /// ```
-    /// # let (agent, mut env) = resq::fitted_q::doc_agent();
+    /// # let (agent, mut env) = resq_doc_support::doc_agent();
     /// let r = agent.trained().policy().episode(&mut env, &mut resq::seeded_rng(0), None).unwrap();
     /// assert!(r.status.is_done());
     /// ```
@@ -385,7 +384,7 @@ impl TrainedAgent {
     /// The configuration it was trained with.
     ///
     /// ```
-    /// # let (agent, _env) = resq::fitted_q::doc_agent();
+    /// # let (agent, _env) = resq_doc_support::doc_agent();
     /// assert_eq!(agent.trained().config().seed, agent.config().seed);
     /// ```
     pub fn config(&self) -> &FittedQConfig {
@@ -395,7 +394,7 @@ impl TrainedAgent {
     /// The reservoir.
     ///
     /// ```
-    /// # let (agent, _env) = resq::fitted_q::doc_agent();
+    /// # let (agent, _env) = resq_doc_support::doc_agent();
     /// assert_eq!(agent.trained().reservoir().units(), agent.reservoir().units());
     /// ```
     pub fn reservoir(&self) -> &Reservoir {
@@ -405,7 +404,7 @@ impl TrainedAgent {
     /// The readout.
     ///
     /// ```
-    /// # let (agent, _env) = resq::fitted_q::doc_agent();
+    /// # let (agent, _env) = resq_doc_support::doc_agent();
     /// assert_eq!(agent.trained().readout().n_outputs(), 1);
     /// ```
     pub fn readout(&self) -> &Readout {

@@ -669,7 +669,9 @@ mod tests {
                 decision += 1;
                 episode_left -= 1;
                 if episode_left == 0 {
-                    episode.finish_into(&mut window, RewardExtension::RepeatLast, 5, 0.9);
+                    episode
+                        .finish_into(&mut window, RewardExtension::RepeatLast, 5, 0.9)
+                        .unwrap();
                     episode_left = rng.random_range(1..9);
                 }
             }
@@ -783,7 +785,8 @@ mod tests {
         ep.push_reward(-1.0); // exploratory, not a sample
         ep.push_sample(&[0.25, 0.75], 3);
         ep.push_reward(0.0);
-        ep.finish_into(&mut window, RewardExtension::Zero, 10, 1.0);
+        ep.finish_into(&mut window, RewardExtension::Zero, 10, 1.0)
+            .unwrap();
         assert_eq!(window.len(), 2);
         assert_eq!(window.targets, vec![-2.0, 0.0]);
         assert_eq!(window.states, vec![0.5, -0.5, 0.25, 0.75]);

@@ -1,18 +1,18 @@
-//! Hidden helpers that the documentation examples share.
+//! A small environment and a trained agent that resq's documentation examples share.
+//!
+//! A dev-dependency of resq only (not published): the examples in the API docs need a
+//! trained agent, and this keeps such helpers out of the crate users get.
 
 use rand::Rng;
 
-use super::{EpsilonSchedule, FittedQ, FittedQConfig};
-use crate::{Environment, ReservoirConfig, Result, Status};
+use resq::{Environment, EpsilonSchedule, FittedQ, FittedQConfig, ReservoirConfig, Status, Step};
 
 /// A small trained agent and its environment, for the examples in these docs.
-#[doc(hidden)]
 pub fn doc_agent() -> (FittedQ, DocCorridor) {
-    let env = DocCorridor { position: 0 };
+    let env = DocCorridor::default();
     let config = FittedQConfig {
         reservoir: ReservoirConfig {
             units: 30,
-            inputs: 3,
             ..ReservoirConfig::paper()
         },
         epsilon: EpsilonSchedule::constant(0.3).expect("valid"),
@@ -29,8 +29,7 @@ pub fn doc_agent() -> (FittedQ, DocCorridor) {
 
 /// A five-cell corridor for the doc examples: action 1 moves right (goal at the end),
 /// action 0 stays; 20 decisions truncate.
-#[doc(hidden)]
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct DocCorridor {
     position: usize,
 }
@@ -43,7 +42,7 @@ impl Environment for DocCorridor {
     fn num_actions(&self) -> usize {
         3
     }
-    fn reset(&mut self, _rng: &mut dyn Rng, obs: &mut [f64]) -> Result<(), Self::Error> {
+    fn reset(&mut self, _rng: &mut dyn Rng, obs: &mut [f64]) -> std::result::Result<(), Self::Error> {
         self.position = 0;
         obs.copy_from_slice(&[0.0, 1.0]);
         Ok(())
@@ -53,7 +52,7 @@ impl Environment for DocCorridor {
         action: usize,
         _rng: &mut dyn Rng,
         obs: &mut [f64],
-    ) -> Result<crate::Step, Self::Error> {
+    ) -> std::result::Result<Step, Self::Error> {
         if action == 2 {
             self.position += 1;
         }
@@ -63,7 +62,7 @@ impl Environment for DocCorridor {
         } else {
             Status::Running
         };
-        Ok(crate::Step {
+        Ok(Step {
             reward: if status.is_success() { 0.0 } else { -1.0 },
             status,
         })
