@@ -5,34 +5,82 @@
 //! AVX2 + FMA and AVX-512 + FMA. Multiply–adds are fused only through `f64::mul_add`, which
 //! is correctly rounded everywhere, so all three give the same bits.
 
+/// Proof that this CPU has AVX2 and FMA: only [`Isa::detect`] makes one, after checking.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Avx2Fma(());
+
+/// Proof that this CPU has AVX-512F, AVX-512DQ and FMA: only [`Isa::detect`] makes one,
+/// after checking.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Avx512(());
+
+/// The widest instruction set the element-wise loops may use on this CPU, with the proof.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Isa {
+    /// The build's baseline (also when `RESQ_FORCE_PORTABLE` is set).
+    Portable,
+    /// AVX2 + FMA.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    Avx2(Avx2Fma),
+    /// AVX-512F/DQ + FMA.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    Avx512(Avx512),
+}
+
+/// The environment variable that, set to anything when the process first dispatches,
+/// forces every loop onto the portable path: for valgrind or Miri, which must not see the
+/// SIMD versions, and for checking that the portable code gives the same bits.
+pub(crate) const FORCE_PORTABLE_VAR: &str = "RESQ_FORCE_PORTABLE";
+
+impl Isa {
+    /// Checks the CPU (std caches the answer; the environment is read once).
+    #[inline]
+    pub(crate) fn detect() -> Self {
+        static FORCE_PORTABLE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+        if *FORCE_PORTABLE.get_or_init(|| std::env::var_os(FORCE_PORTABLE_VAR).is_some()) {
+            return Self::Portable;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("fma") {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512dq")
+            {
+                return Self::Avx512(Avx512(()));
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Self::Avx2(Avx2Fma(()));
+            }
+        }
+        Self::Portable
+    }
+}
+
 /// Defines `fn $name` that runs `$portable` (an `#[inline(always)]` function with the
-/// same signature) compiled for the widest instruction set the CPU has: AVX-512 + FMA,
-/// AVX2 + FMA, or the build's baseline. One body, three compilations, the same bits.
+/// same signature) compiled for the widest instruction set [`Isa::detect`] finds: AVX-512
+/// + FMA, AVX2 + FMA, or the build's baseline. One body, three compilations, the same bits.
 macro_rules! simd_dispatch {
     ($(#[$attr:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $portable:ident;) => {
         $(#[$attr])*
         $vis fn $name($($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             {
+                use $crate::simd::{Avx2Fma, Avx512, Isa};
                 #[target_feature(enable = "avx2,fma")]
-                unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
+                fn avx2(_proof: Avx2Fma, $($arg: $ty),*) $(-> $ret)? {
                     $portable($($arg),*)
                 }
                 #[target_feature(enable = "avx512f,avx512dq,fma")]
-                unsafe fn avx512($($arg: $ty),*) $(-> $ret)? {
+                fn avx512(_proof: Avx512, $($arg: $ty),*) $(-> $ret)? {
                     $portable($($arg),*)
                 }
-                if std::arch::is_x86_feature_detected!("fma") {
-                    if std::arch::is_x86_feature_detected!("avx512f")
-                        && std::arch::is_x86_feature_detected!("avx512dq")
-                    {
-                        // SAFETY: the CPU supports AVX-512F/DQ and FMA (checked just above).
-                        return unsafe { avx512($($arg),*) };
-                    }
-                    if std::arch::is_x86_feature_detected!("avx2") {
-                        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-                        return unsafe { avx2($($arg),*) };
-                    }
+                match Isa::detect() {
+                    // SAFETY: an `Avx512` exists only if the CPU has AVX-512F/DQ and FMA
+                    // (`Isa::detect` checked), which is all `avx512` enables.
+                    Isa::Avx512(proof) => return unsafe { avx512(proof, $($arg),*) },
+                    // SAFETY: an `Avx2Fma` exists only if the CPU has AVX2 and FMA
+                    // (`Isa::detect` checked), which is all `avx2` enables.
+                    Isa::Avx2(proof) => return unsafe { avx2(proof, $($arg),*) },
+                    Isa::Portable => {}
                 }
             }
             $portable($($arg),*)

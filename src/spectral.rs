@@ -1,5 +1,6 @@
 //! Spectral radius of a real square matrix: exact (dense eigenvalues, faer) for small
-//! matrices, restarted Arnoldi (Krylov–Schur, real arithmetic) for large sparse ones.
+//! matrices, restarted Arnoldi (Krylov–Schur, real arithmetic) for large sparse ones —
+//! the choice a [`SpectralMethod`] makes when a reservoir is built.
 //!
 //! Both compute the *shifted* radius `max |λ + shift|` over the eigenvalues λ: `shift = 0`
 //! is the spectral radius ρ(W); the leaky map `(1−α)I + αW` has radius
@@ -7,13 +8,10 @@
 //! radius.
 //!
 //! ```
-//! use resq::spectral::{arnoldi_radius, dense_radius, ArnoldiOptions};
+//! use resq::spectral::dense_radius;
 //! // A rotation by 90° scaled by 2: eigenvalues ±2i, a complex pair.
 //! let a = [0.0, -2.0, 2.0, 0.0];
 //! assert!((dense_radius(2, &a, 0.0).unwrap() - 2.0).abs() < 1e-12);
-//! let matvec = |x: &[f64], y: &mut [f64]| { y[0] = -2.0 * x[1]; y[1] = 2.0 * x[0]; };
-//! let rho = arnoldi_radius(2, matvec, &ArnoldiOptions::default()).unwrap();
-//! assert!((rho - 2.0).abs() < 1e-10);
 //! ```
 
 use crate::simd::{axpy, dot};
@@ -24,9 +22,9 @@ use faer::c64;
 ///
 /// | variant | cost | accuracy |
 /// |---|---|---|
-/// | `Auto` (default) | `Exact` for n ≤ [`EXACT_MAX_UNITS`], else `Iterative`: up to [`AUTO_TIGHT_MAX_UNITS`] units with basis [`AUTO_SMALL_BASIS`] (keeping [`AUTO_SMALL_KEPT`]), above with the default options and tolerance [`AUTO_LARGE_TOLERANCE`] | as chosen |
+/// | `Auto` (default) | `Exact` for n ≤ 64, else `Iterative` with tolerance 1e-12 up to 1 000 units (a Krylov basis of 30, keeping 10 at a restart), 1e-8 above (a basis of 60, keeping 20) | as chosen |
 /// | `Exact` | O(n³) dense eigenvalues (faer, single-threaded) | ≈ machine precision |
-/// | `Iterative` | O(restarts · basis · (nnz + n · basis)) | residual ≤ `tolerance` · ρ |
+/// | `Iterative` | O(restarts · basis · (nnz + n · basis)), basis 60, keeping 20 | residual ≤ `tolerance` · ρ |
 ///
 /// ```
 /// use resq::spectral::SpectralMethod;
@@ -36,13 +34,14 @@ use faer::c64;
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub enum SpectralMethod {
-    /// Exact up to [`EXACT_MAX_UNITS`] units, iterative above.
+    /// Exact up to 64 units, iterative above.
     #[default]
     Auto,
     /// Dense eigenvalues.
     Exact,
-    /// Restarted Arnoldi, Krylov–Schur form ([`arnoldi_radius`]).
+    /// Restarted Arnoldi in Krylov–Schur form (real arithmetic).
     Iterative {
         /// Relative residual `‖W y − θ y‖ / |θ|` at which the dominant Ritz pair is accepted.
         tolerance: f64,
@@ -52,25 +51,25 @@ pub enum SpectralMethod {
 }
 
 /// Largest size for which [`SpectralMethod::Auto`] uses dense eigenvalues.
-pub const EXACT_MAX_UNITS: usize = 64;
+pub(crate) const EXACT_MAX_UNITS: usize = 64;
 
 /// Up to this size [`SpectralMethod::Auto`]'s iterative runs use the default tolerance
 /// (1e-12: ρ within ≈ 1e-13 relative in tests); above it [`AUTO_LARGE_TOLERANCE`].
-pub const AUTO_TIGHT_MAX_UNITS: usize = 1000;
+pub(crate) const AUTO_TIGHT_MAX_UNITS: usize = 1000;
 
 /// [`SpectralMethod::Auto`]'s Krylov basis up to [`AUTO_TIGHT_MAX_UNITS`] units: with cheap
 /// products, the O(basis³) work on the projected matrix dominates there, and a basis of 30
 /// built the paper's n = 400 reservoir ≈ 1.5× faster than the default 60 (measured; at
 /// n ≥ 2000 the default is faster).
-pub const AUTO_SMALL_BASIS: usize = 30;
+pub(crate) const AUTO_SMALL_BASIS: usize = 30;
 
 /// Ritz vectors [`SpectralMethod::Auto`] keeps at a restart with [`AUTO_SMALL_BASIS`].
-pub const AUTO_SMALL_KEPT: usize = 10;
+pub(crate) const AUTO_SMALL_KEPT: usize = 10;
 
 /// [`SpectralMethod::Auto`]'s residual tolerance above [`AUTO_TIGHT_MAX_UNITS`] units:
 /// about half the restarts of 1e-12 at n = 2000–10 000, and ρ still within ≈ 1e-9
 /// relative there (measured against 1e-12 runs).
-pub const AUTO_LARGE_TOLERANCE: f64 = 1e-8;
+pub(crate) const AUTO_LARGE_TOLERANCE: f64 = 1e-8;
 
 impl SpectralMethod {
     /// Checks the iterative parameters (`0 < tolerance < 1`, `max_restarts ≥ 1`).
@@ -145,7 +144,8 @@ impl SpectralMethod {
 /// assert!((resq::spectral::dense_radius(2, &a, 1.0).unwrap() - 1.5).abs() < 1e-15);
 /// ```
 pub fn dense_radius(n: usize, a: &[f64], shift: f64) -> Result<f64> {
-    crate::error::check_len("matrix", n * n, a.len())?;
+    // n² saturates: no slice has usize::MAX entries, so an overflowing n is a mismatch.
+    crate::error::check_len("matrix", n.checked_mul(n).unwrap_or(usize::MAX), a.len())?;
     crate::error::check_finite("matrix", a)?;
     if n == 0 {
         return Ok(0.0);
@@ -242,13 +242,8 @@ impl RitzPairs {
 /// | `tolerance` | 1e-12 | accept when `‖A y − θ y‖ ≤ tolerance · |θ|` for the dominant Ritz pair |
 /// | `max_restarts` | 1000 | then [`Error::NoConvergence`] |
 /// | `shift` | 0 | compute `max |λ + shift|` instead of `max |λ|` |
-///
-/// ```
-/// let o = resq::spectral::ArnoldiOptions { basis: 80, ..Default::default() };
-/// assert_eq!(o.kept, 20);
-/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ArnoldiOptions {
+pub(crate) struct ArnoldiOptions {
     /// Krylov basis size m.
     pub basis: usize,
     /// Ritz vectors kept at a restart.
@@ -289,14 +284,7 @@ impl Default for ArnoldiOptions {
 /// `tolerance` within `max_restarts` restarts (carrying the last relative residual);
 /// [`Error::InvalidParameter`] for options that make no sense (`basis < 2`,
 /// `kept == 0` or `kept >= basis`, non-finite shift).
-///
-/// ```
-/// use resq::spectral::{arnoldi_radius, ArnoldiOptions};
-/// let diag = [3.0, -5.0, 1.0, 2.0];
-/// let rho = arnoldi_radius(4, |x, y| for i in 0..4 { y[i] = diag[i] * x[i] }, &ArnoldiOptions::default()).unwrap();
-/// assert!((rho - 5.0).abs() < 1e-10);
-/// ```
-pub fn arnoldi_radius<F: FnMut(&[f64], &mut [f64])>(
+pub(crate) fn arnoldi_radius<F: FnMut(&[f64], &mut [f64])>(
     n: usize,
     matvec: F,
     options: &ArnoldiOptions,
@@ -305,13 +293,8 @@ pub fn arnoldi_radius<F: FnMut(&[f64], &mut [f64])>(
 }
 
 /// What [`arnoldi`] found and what it cost.
-///
-/// ```
-/// let r = resq::spectral::arnoldi(3, |x, y| y.copy_from_slice(x), &Default::default()).unwrap();
-/// assert!((r.radius - 1.0).abs() < 1e-12);
-/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ArnoldiReport {
+pub(crate) struct ArnoldiReport {
     /// `max |λ + shift|`.
     pub radius: f64,
     /// Restarts performed (0 if the first factorization converged).
@@ -326,13 +309,7 @@ pub struct ArnoldiReport {
 ///
 /// # Errors
 /// As [`arnoldi_radius`].
-///
-/// ```
-/// let diag = [0.5, -2.0];
-/// let r = resq::spectral::arnoldi(2, |x, y| { y[0] = diag[0] * x[0]; y[1] = diag[1] * x[1] }, &Default::default()).unwrap();
-/// assert!((r.radius - 2.0).abs() < 1e-12 && r.products >= 2);
-/// ```
-pub fn arnoldi<F: FnMut(&[f64], &mut [f64])>(
+pub(crate) fn arnoldi<F: FnMut(&[f64], &mut [f64])>(
     n: usize,
     mut matvec: F,
     options: &ArnoldiOptions,

@@ -3,7 +3,7 @@
 
 use resq::init::WeightDistribution;
 use resq::reservoir::WeightLayout;
-use resq::spectral::{self, ArnoldiOptions, SpectralMethod};
+use resq::spectral::{self, SpectralMethod};
 use resq::{
     Activation, Candidates, Error, Reservoir, ReservoirConfig, State, WeightStorage, seeded_rng,
 };
@@ -939,7 +939,7 @@ mod serde_tests {
 }
 
 /// Timing aid, not a check: `cargo test --test reservoir build_timing -- --ignored
-/// --nocapture` (env `TIMING_UNITS=400` for one size, `TIMING_SWEEP=1` for more bases).
+/// --nocapture` (env `TIMING_UNITS=400` for one size).
 #[test]
 #[ignore]
 fn build_timing() {
@@ -949,41 +949,6 @@ fn build_timing() {
     for (units, density) in [(400, 0.1), (2000, 0.1), (10_000, 0.01)] {
         if only.is_some_and(|o| o != units) {
             continue;
-        }
-        let w = resq::init::random_sparse(
-            units,
-            units,
-            density,
-            &WeightDistribution::paper_recurrent(),
-            &mut seeded_rng(1),
-            &mut seeded_rng(2),
-        );
-        let sweep = std::env::var("TIMING_SWEEP").is_ok();
-        for (basis, kept, tolerance) in [
-            (60, 20, 1e-12),
-            (60, 20, 1e-8),
-            (40, 15, 1e-12),
-            (50, 20, 1e-12),
-            (80, 30, 1e-12),
-        ] {
-            if !sweep && basis != 60 {
-                continue;
-            }
-            let t = std::time::Instant::now();
-            let o = ArnoldiOptions {
-                basis,
-                kept,
-                tolerance,
-                ..ArnoldiOptions::default()
-            };
-            let rep = spectral::arnoldi(units, |x, y| w.mul_vec(x, y), &o).unwrap();
-            println!(
-                "n={units} m={basis} k={kept} tol={tolerance:e}: radius {} restarts {} products {} in {:?}",
-                rep.radius,
-                rep.restarts,
-                rep.products,
-                t.elapsed()
-            );
         }
         let t = std::time::Instant::now();
         let r = ReservoirConfig {

@@ -1,20 +1,27 @@
-//! The hot loops of a reservoir step: the recurrent product `W x` in one of three layouts,
+//! The hot loops of a reservoir step: the recurrent product `W x` in one of four layouts,
 //! and the activation.
 //!
-//! Numerics: the product reads an f32 copy of the state and sums in f32 (W's values are
-//! stored as f32, or exactly as ±s for single-magnitude W); everything else — inputs,
-//! bias, activation, leak and the state itself — is f64. Every loop has a fixed summation
-//! order, and the element-wise f64 loops fuse multiply–adds only through `f64::mul_add`,
-//! which is correctly rounded on every platform. So the SIMD versions (picked at run time,
-//! with hardware FMA) give the same bits as the portable code, everywhere; only speed
-//! differs (without hardware FMA, `mul_add` is a slower software routine).
+//! Numerics: by default ([`ProductPrecision::F32`]) the product reads an f32 copy of the
+//! state and sums in f32 (W's values are stored as f32, or exactly as ±s for
+//! single-magnitude W); [`ProductPrecision::F64`] sums in f64 from the f64 state and W.
+//! Everything else — inputs, bias, activation, leak and the state itself — is f64. Every
+//! loop has a fixed summation order, and the element-wise f64 loops fuse multiply–adds
+//! only through `f64::mul_add`, which is correctly rounded on every platform. So the SIMD
+//! versions (picked at run time, with hardware FMA) give the same bits as the portable
+//! code, everywhere; only speed differs (without hardware FMA, `mul_add` is a slower
+//! software routine).
+//!
+//! Memory safety: each layout's constructor checks every index it stores against n (it
+//! panics on a malformed W, which the callers have validated), and each product asserts
+//! that x and the output have n entries before any unchecked read.
 
 use super::windows::SignedWindows;
-use super::{Activation, WeightStorage};
+use super::{Activation, ProductPrecision, WeightStorage};
 use crate::init::Csr;
 use crate::simd::simd_dispatch;
 
-/// How the recurrent weights are laid out for the product `W x`.
+/// How the recurrent weights are laid out for the product `W x` (a diagnostic: see
+/// [`Reservoir::layout`](crate::Reservoir::layout)).
 ///
 /// ```
 /// use resq::{ReservoirConfig, reservoir::WeightLayout};
@@ -22,20 +29,16 @@ use crate::simd::simd_dispatch;
 /// assert_eq!(r.layout(), WeightLayout::SignedSparse);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum WeightLayout {
     /// W = 0 (spectral radius 0): no product at all.
     Zero,
-    /// All non-zeros share one magnitude s (the paper's ±1 before rescaling):
-    /// `W x = s · (Σ_{P} x − Σ_{N} x)`, with u16 indices into the table `[x, −x, 0]`.
-    /// Rows are processed sixteen at a time (sorted by length, padded with the index of
-    /// the 0), one running sum per row, so no per-row reduction or remainder loop.
-    /// Used for n ≤ 32 767. O(nnz) loads, no multiplications. On CPUs with AVX-512F and
-    /// rows dense enough, the same sums (same order, same bits) run on permutes instead:
-    /// 16 rows' entries per instruction, from windows of 31 columns held in registers.
+    /// All non-zeros share one magnitude s (the paper's ±1 before rescaling): only the
+    /// signs are stored, `W x = s · (Σ_{P} x − Σ_{N} x)`. O(nnz), no multiplications.
     SignedSparse,
-    /// Compressed sparse rows, f32 values, u32 columns. O(nnz).
+    /// Compressed sparse rows. O(nnz).
     Sparse,
-    /// Dense row-major f32. O(n²).
+    /// Dense row-major. O(n²).
     Dense,
 }
 
@@ -43,39 +46,56 @@ pub enum WeightLayout {
 const SIGNED_DENSE_THRESHOLD: f64 = 0.35;
 /// Above this density a general W is faster dense (crossover ≈ 0.15, from a probe at n = 400).
 const SPARSE_DENSE_THRESHOLD: f64 = 0.15;
-/// `Auto` never picks dense above this size (the f32 copy would take n² · 4 bytes).
+/// `Auto` never picks dense above this size (the copy would take n² · 4 or 8 bytes).
 const AUTO_DENSE_MAX_UNITS: usize = 4096;
 
+/// W laid out for `out = W x`, for one reservoir size n.
 #[derive(Debug, Clone)]
-pub(crate) enum Kernel {
+pub(crate) struct Kernel {
+    n: usize,
+    product: Product,
+}
+
+/// The products; each line says which case it wins.
+#[derive(Debug, Clone)]
+enum Product {
+    /// W = 0: nothing to compute.
     Zero,
-    Signed {
-        scale: f64,
-        slices: SignedSlices,
-    },
-    /// The single-magnitude W laid out for the AVX-512 product (when the CPU has it and
-    /// the cost model picks it).
-    SignedWindows {
-        scale: f64,
-        windows: SignedWindows,
-    },
-    Sparse {
-        row_ptr: Vec<usize>,
-        col: Vec<u32>,
-        val: Vec<f32>,
-    },
-    Dense {
-        n: usize,
-        val: Vec<f32>,
-    },
+    /// Single magnitude, f32, scalar adds from a `[x, −x, 0]` table: the fastest without
+    /// AVX-512, and with it on rows too sparse to fill its windows (2 000 units at 1 %).
+    Signed { scale: f64, slices: SignedSlices },
+    /// Single magnitude, f32, AVX-512 permutes: 1.6 µs against 2.9 µs for `Signed` at the
+    /// paper's n = 400 (same bits).
+    SignedWindows { scale: f64, windows: SignedWindows },
+    /// Single magnitude, f64: 4 bytes per non-zero, no table (also the spectral run's
+    /// product above 32 767 units).
+    SignedF64(SignedPattern),
+    /// General values, sparse: below the dense crossover.
+    Sparse32(SparseRows<f32>),
+    /// General values, sparse, f64.
+    Sparse64(SparseRows<f64>),
+    /// Dense, f32: above the crossover density.
+    Dense32(DenseRows<f32>),
+    /// Dense, f64.
+    Dense64(DenseRows<f64>),
 }
 
 impl Kernel {
-    /// Lays out the (already rescaled) W for the requested storage.
-    pub(crate) fn new(w: &Csr, storage: WeightStorage) -> Self {
+    /// Lays out the (already rescaled, square) W for the requested storage and precision.
+    ///
+    /// # Panics
+    /// If W is not a valid square CSR matrix (the callers validate it first).
+    pub(crate) fn new(w: &Csr, storage: WeightStorage, precision: ProductPrecision) -> Self {
+        let n = w.rows;
+        assert_eq!(w.cols, n, "W must be square");
+        let product = Self::layout_for(w, storage, precision);
+        Self { n, product }
+    }
+
+    fn layout_for(w: &Csr, storage: WeightStorage, precision: ProductPrecision) -> Product {
         let n = w.rows;
         if w.nnz() == 0 {
-            return Self::Zero;
+            return Product::Zero;
         }
         let density = w.nnz() as f64 / (n as f64 * n as f64);
         let magnitude = single_magnitude(&w.values);
@@ -91,53 +111,71 @@ impl Kernel {
                 n <= AUTO_DENSE_MAX_UNITS && density > threshold
             }
         };
+        let f64_product = precision == ProductPrecision::F64;
         if dense {
-            let val = w.to_dense().iter().map(|&v| v as f32).collect();
-            return Self::Dense { n, val };
+            return if f64_product {
+                Product::Dense64(DenseRows::new(w))
+            } else {
+                Product::Dense32(DenseRows::new(w))
+            };
+        }
+        if f64_product {
+            return match SignedPattern::new(w) {
+                Some(pattern) => Product::SignedF64(pattern),
+                None => Product::Sparse64(SparseRows::new(w)),
+            };
         }
         match magnitude {
-            Some(scale) if 2 * n < 1 << 16 => match SignedWindows::for_this_cpu(w) {
-                Some(windows) => Self::SignedWindows { scale, windows },
-                None => Self::Signed {
+            Some(scale) if SignedSlices::fits(n) => match SignedWindows::for_this_cpu(w) {
+                Some(windows) => Product::SignedWindows { scale, windows },
+                None => Product::Signed {
                     scale,
                     slices: SignedSlices::new(w),
                 },
             },
-            _ => Self::Sparse {
-                row_ptr: w.row_ptr.clone(),
-                col: w.col_idx.clone(),
-                val: w.values.iter().map(|&v| v as f32).collect(),
-            },
+            _ => Product::Sparse32(SparseRows::new(w)),
         }
     }
 
     pub(crate) fn layout(&self) -> WeightLayout {
-        match self {
-            Self::Zero => WeightLayout::Zero,
-            Self::Signed { .. } | Self::SignedWindows { .. } => WeightLayout::SignedSparse,
-            Self::Sparse { .. } => WeightLayout::Sparse,
-            Self::Dense { .. } => WeightLayout::Dense,
+        match self.product {
+            Product::Zero => WeightLayout::Zero,
+            Product::Signed { .. } | Product::SignedWindows { .. } | Product::SignedF64(_) => {
+                WeightLayout::SignedSparse
+            }
+            Product::Sparse32(_) | Product::Sparse64(_) => WeightLayout::Sparse,
+            Product::Dense32(_) | Product::Dense64(_) => WeightLayout::Dense,
         }
     }
 
-    /// `out = W x`. `table` is scratch (resized on first use, then reused).
+    /// `out = W x`. `table` is scratch for the f32 layouts (resized on first use, then
+    /// reused).
+    ///
+    /// # Panics
+    /// If `x` or `out` does not have n entries.
     pub(crate) fn product(&self, x: &[f64], table: &mut Vec<f32>, out: &mut [f64]) {
-        match self {
-            Self::Zero => out.fill(0.0),
-            Self::Signed { scale, slices } => slices.mul_vec(*scale, x, table, out),
-            Self::SignedWindows { scale, windows } => windows.product(*scale, x, table, out),
-            Self::Sparse { row_ptr, col, val } => {
+        let n = self.n;
+        assert!(
+            x.len() == n && out.len() == n,
+            "W x with a {n}-unit W needs x and out of length {n} (got {} and {})",
+            x.len(),
+            out.len()
+        );
+        match &self.product {
+            Product::Zero => out.fill(0.0),
+            Product::Signed { scale, slices } => slices.mul_vec(*scale, x, table, out),
+            Product::SignedWindows { scale, windows } => windows.product(*scale, x, table, out),
+            Product::SignedF64(pattern) => pattern.mul_vec(x, out),
+            Product::Sparse32(rows) => {
                 fill_f32(table, x);
-                for (r, o) in out.iter_mut().enumerate() {
-                    let range = row_ptr[r]..row_ptr[r + 1];
-                    // SAFETY: columns come from a validated Csr, all < n = table.len().
-                    *o = f64::from(unsafe { gather_dot(&col[range.clone()], &val[range], table) });
-                }
+                rows.product(table, out);
             }
-            Self::Dense { n, val } => {
+            Product::Sparse64(rows) => rows.product(x, out),
+            Product::Dense32(rows) => {
                 fill_f32(table, x);
-                dense_product(val, *n, table, out);
+                rows.product(table, out);
             }
+            Product::Dense64(rows) => rows.product(x, out),
         }
     }
 }
@@ -153,11 +191,39 @@ pub(crate) fn single_magnitude(values: &[f64]) -> Option<f64> {
     (s > 0.0 && values.iter().all(|v| v.abs() == s)).then_some(s)
 }
 
+/// Panics unless `w` is square with `row_ptr` running monotonically from 0 to nnz, as
+/// many columns as values, and every column `< n`: what the unchecked reads of the
+/// layouts built from it rely on.
+fn assert_well_formed(w: &Csr) {
+    let n = w.rows;
+    assert!(
+        w.cols == n
+            && w.row_ptr.len() == n + 1
+            && w.row_ptr[0] == 0
+            && w.row_ptr[n] == w.col_idx.len()
+            && w.col_idx.len() == w.values.len()
+            && w.row_ptr.windows(2).all(|p| p[0] <= p[1]),
+        "malformed CSR W (its validation must run first)"
+    );
+    assert!(
+        w.col_idx.iter().all(|&c| (c as usize) < n),
+        "CSR W has a column index out of range (its validation must run first)"
+    );
+}
+
 /// Rows per slice of [`SignedSlices`].
 const SLICE_ROWS: usize = 16;
 
-/// A table entry type for [`SignedSlices`]: f32 for the step, f64 for the spectral run.
-pub(crate) trait TableEntry: Copy + Into<f64> + std::ops::Neg<Output = Self> {
+/// A float type the products compute in: f32 for the step, f64 for the f64 product and the
+/// spectral run.
+pub(crate) trait TableEntry:
+    Copy
+    + Into<f64>
+    + std::ops::Neg<Output = Self>
+    + std::ops::Add<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::AddAssign
+{
     const ZERO: Self;
     fn from_f64(v: f64) -> Self;
 
@@ -186,11 +252,12 @@ macro_rules! table_entry {
             #[inline(always)]
             unsafe fn add_entry(acc: Self, table: &[Self], i: usize) -> Self {
                 debug_assert!(i < table.len());
-                #[cfg(target_arch = "x86_64")]
+                // Miri cannot run inline assembly: it takes the plain add below.
+                #[cfg(all(target_arch = "x86_64", not(miri)))]
                 {
                     let mut acc = acc;
-                    // SAFETY: the caller guarantees i < table.len(); the asm only reads
-                    // that element.
+                    // SAFETY: this function's contract is i < table.len(); the asm reads
+                    // only that element and writes only `acc`.
                     unsafe {
                         std::arch::asm!(
                             concat!($add, " {acc}, ", $width, " ptr [{table} + {i} * ", $bytes, "]"),
@@ -202,9 +269,9 @@ macro_rules! table_entry {
                     }
                     acc
                 }
-                #[cfg(not(target_arch = "x86_64"))]
+                #[cfg(not(all(target_arch = "x86_64", not(miri))))]
                 {
-                    // SAFETY: the caller guarantees i < table.len().
+                    // SAFETY: this function's contract is i < table.len().
                     acc + unsafe { *table.get_unchecked(i) }
                 }
             }
@@ -222,6 +289,8 @@ table_entry!(f64, "addsd", "qword", 8);
 /// serially in its CSR order, so the result does not depend on the platform.
 #[derive(Debug, Clone)]
 pub(crate) struct SignedSlices {
+    /// Number of rows and columns: every stored index is ≤ 2n.
+    n: usize,
     /// Original row of each sorted position.
     rows: Vec<u32>,
     /// Start of each slice in `pairs`, plus the end.
@@ -239,10 +308,24 @@ pub(crate) fn rows_by_decreasing_length(w: &Csr) -> Vec<usize> {
 }
 
 impl SignedSlices {
+    /// Whether an n-unit W fits the u16 indices (2n < 2¹⁶).
+    pub(crate) fn fits(n: usize) -> bool {
+        2 * n < 1 << 16
+    }
+
     /// Lays out W: index c for a positive entry in column c, n + c for a negative one, 2n
-    /// for padding (the table is `[x, −x, 0]`). Needs 2n < 2¹⁶ and a single magnitude.
+    /// for padding (the table is `[x, −x, 0]`).
+    ///
+    /// # Panics
+    /// If W is malformed or too large for u16 indices (see [`fits`](Self::fits)). Its
+    /// values' magnitudes are not read (the caller passes the common one as `scale`).
     pub(crate) fn new(w: &Csr) -> Self {
+        assert_well_formed(w);
         let n = w.rows;
+        assert!(
+            Self::fits(n),
+            "{n} units are too many for u16 table indices"
+        );
         let pad = 2 * n as u32;
         let row_len = |r: usize| w.row_ptr[r + 1] - w.row_ptr[r];
         let order = rows_by_decreasing_length(w);
@@ -250,6 +333,7 @@ impl SignedSlices {
         let mut pairs = Vec::with_capacity(w.nnz() / 2 + n);
         for slice in order.chunks(SLICE_ROWS) {
             let longest = slice.iter().map(|&r| row_len(r)).max().unwrap_or(0);
+            // Every index is ≤ 2n < 2¹⁶: columns are < n (checked above).
             let index = |lane: usize, k: usize| match slice.get(lane) {
                 Some(&r) if k < row_len(r) => {
                     let e = w.row_ptr[r] + k;
@@ -267,6 +351,7 @@ impl SignedSlices {
         }
         let rows = order.iter().map(|&r| r as u32).collect();
         Self {
+            n,
             rows,
             slice_ptr,
             pairs,
@@ -275,8 +360,11 @@ impl SignedSlices {
 
     /// `out = scale · Σ table[indices]` for every row; `table` is `[x, −x, 0]`.
     fn product<T: TableEntry>(&self, scale: f64, table: &[T], out: &mut [f64]) {
-        let limit = 2 * out.len();
-        assert!(table.len() > limit, "table holds [x, -x, 0]");
+        let limit = 2 * self.n;
+        assert!(
+            table.len() > limit && out.len() == self.n,
+            "table holds [x, -x, 0] and out one entry per row"
+        );
         for (s, rows) in self.rows.chunks(SLICE_ROWS).enumerate() {
             let block = &self.pairs[self.slice_ptr[s]..self.slice_ptr[s + 1]];
             let mut acc = [T::ZERO; SLICE_ROWS];
@@ -284,8 +372,8 @@ impl SignedSlices {
                 for q in 0..SLICE_ROWS / 2 {
                     let (lo, hi) = ((k[q] & 0xffff) as usize, (k[q] >> 16) as usize);
                     debug_assert!(lo <= limit && hi <= limit);
-                    // SAFETY: SignedSlices::new builds every index ≤ 2n < table.len()
-                    // (asserted above).
+                    // SAFETY: `new` stores only indices ≤ 2n (its columns are checked
+                    // < n), and table.len() > 2n is asserted at the top of this function.
                     unsafe {
                         acc[2 * q] = T::add_entry(acc[2 * q], table, lo);
                         acc[2 * q + 1] = T::add_entry(acc[2 * q + 1], table, hi);
@@ -308,6 +396,9 @@ impl SignedSlices {
     }
 
     /// `out = scale · P x` with the table `[x, −x, 0]` built in `table` (reused).
+    ///
+    /// # Panics
+    /// If `x` or `out` does not have n entries.
     pub(crate) fn mul_vec<T: TableEntry>(
         &self,
         scale: f64,
@@ -315,8 +406,9 @@ impl SignedSlices {
         table: &mut Vec<T>,
         out: &mut [f64],
     ) {
+        let n = self.n;
+        assert_eq!(x.len(), n, "x must have the layout's {n} entries");
         // One zipped pass: three `extend`s measured ≈ 1.5 µs slower per step at n = 400.
-        let n = x.len();
         table.resize(2 * n + 1, T::ZERO);
         let (pos, rest) = table.split_at_mut(n);
         let (neg, zero) = rest.split_at_mut(n);
@@ -329,39 +421,195 @@ impl SignedSlices {
     }
 }
 
-/// `Σ val[k] · table[col[k]]`, four f32 accumulators, fixed order.
+/// A single-magnitude W as `s · P` with P's ±1 entries packed as u32 columns with the sign
+/// in the top bit: 4 bytes per non-zero instead of 12, f64 throughout, no table. The f64
+/// product's single-magnitude layout, and the spectral run's product when n is too large
+/// for [`SignedSlices`] (memory-bound there).
+#[derive(Debug, Clone)]
+pub(crate) struct SignedPattern {
+    n: usize,
+    scale: f64,
+    row_ptr: Vec<usize>,
+    entries: Vec<u32>,
+}
+
+impl SignedPattern {
+    /// The pattern of a single-magnitude W with fewer than 2³¹ columns, else `None`.
+    ///
+    /// # Panics
+    /// If W is malformed.
+    pub(crate) fn new(w: &Csr) -> Option<Self> {
+        let scale = single_magnitude(&w.values)?;
+        if w.cols > (1 << 31) {
+            return None;
+        }
+        assert_well_formed(w);
+        let entries = w
+            .col_idx
+            .iter()
+            .zip(&w.values)
+            .map(|(&c, &v)| c | (u32::from(v < 0.0) << 31))
+            .collect();
+        Some(Self {
+            n: w.rows,
+            scale,
+            row_ptr: w.row_ptr.clone(),
+            entries,
+        })
+    }
+
+    /// `y = W x`: per row, four accumulators of `±x[c]` (sign flipped by a bit), then × s.
+    ///
+    /// # Panics
+    /// If `x` or `y` does not have n entries.
+    pub(crate) fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        let n = self.n;
+        assert!(
+            x.len() == n && y.len() == n,
+            "x and y must have {n} entries"
+        );
+        let signed = |e: u32| {
+            let v = x[(e & 0x7fff_ffff) as usize];
+            f64::from_bits(v.to_bits() ^ (u64::from(e >> 31) << 63))
+        };
+        for (r, out) in y.iter_mut().enumerate() {
+            let row = &self.entries[self.row_ptr[r]..self.row_ptr[r + 1]];
+            let mut acc = [0.0f64; 4];
+            let chunks = row.chunks_exact(4);
+            let mut tail = 0.0;
+            for &e in chunks.remainder() {
+                tail += signed(e);
+            }
+            for c in chunks {
+                for l in 0..4 {
+                    acc[l] += signed(c[l]);
+                }
+            }
+            *out = self.scale * ((acc[0] + acc[1]) + (acc[2] + acc[3]) + tail);
+        }
+    }
+}
+
+/// General W in compressed sparse rows with values of type `T`.
+#[derive(Debug, Clone)]
+pub(crate) struct SparseRows<T> {
+    row_ptr: Vec<usize>,
+    col: Vec<u32>,
+    val: Vec<T>,
+}
+
+impl<T: TableEntry> SparseRows<T> {
+    /// # Panics
+    /// If W is malformed.
+    fn new(w: &Csr) -> Self {
+        assert_well_formed(w);
+        Self {
+            row_ptr: w.row_ptr.clone(),
+            col: w.col_idx.clone(),
+            val: w.values.iter().map(|&v| T::from_f64(v)).collect(),
+        }
+    }
+
+    /// `out = W x` with x given in `T`.
+    fn product(&self, x: &[T], out: &mut [f64]) {
+        let n = self.row_ptr.len() - 1;
+        assert!(
+            x.len() == n && out.len() == n,
+            "x and out must have {n} entries"
+        );
+        for (r, o) in out.iter_mut().enumerate() {
+            let range = self.row_ptr[r]..self.row_ptr[r + 1];
+            let (col, val) = (&self.col[range.clone()], &self.val[range]);
+            // SAFETY: `new` checked every column < n (`assert_well_formed`), and
+            // x.len() == n is asserted above.
+            *o = unsafe { gather_dot(col, val, x) }.into();
+        }
+    }
+}
+
+/// `Σ val[k] · x[col[k]]`, four accumulators, fixed order.
 ///
 /// # Safety
-/// Every column must be `< table.len()`.
+/// Every column must be `< x.len()`.
 #[inline]
-unsafe fn gather_dot(col: &[u32], val: &[f32], table: &[f32]) -> f32 {
-    debug_assert!(col.iter().all(|&i| (i as usize) < table.len()));
-    let mut acc = [0.0f32; 4];
+unsafe fn gather_dot<T: TableEntry>(col: &[u32], val: &[T], x: &[T]) -> T {
+    debug_assert!(col.iter().all(|&i| (i as usize) < x.len()));
+    let mut acc = [T::ZERO; 4];
     let mut cols = col.chunks_exact(4);
     let mut vals = val.chunks_exact(4);
     for (c, v) in (&mut cols).zip(&mut vals) {
         for l in 0..4 {
-            // SAFETY: caller guarantees the column is in bounds.
-            acc[l] += v[l] * unsafe { *table.get_unchecked(c[l] as usize) };
+            // SAFETY: this function's contract: every column < x.len().
+            acc[l] += v[l] * unsafe { *x.get_unchecked(c[l] as usize) };
         }
     }
-    let mut tail = 0.0f32;
+    let mut tail = T::ZERO;
     for (&c, &v) in cols.remainder().iter().zip(vals.remainder()) {
         // SAFETY: as above.
-        tail += v * unsafe { *table.get_unchecked(c as usize) };
+        tail += v * unsafe { *x.get_unchecked(c as usize) };
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
+/// Dense row-major W with values of type `T`.
+#[derive(Debug, Clone)]
+pub(crate) struct DenseRows<T> {
+    n: usize,
+    val: Vec<T>,
+}
+
+impl<T: TableEntry> DenseRows<T> {
+    fn new(w: &Csr) -> Self {
+        assert_well_formed(w);
+        let val = w.to_dense().iter().map(|&v| T::from_f64(v)).collect();
+        Self { n: w.rows, val }
+    }
+}
+
+impl DenseRows<f32> {
+    fn product(&self, x: &[f32], out: &mut [f64]) {
+        assert!(
+            x.len() == self.n && out.len() == self.n,
+            "x and out must have n entries"
+        );
+        dense_product_f32(&self.val, self.n, x, out);
+    }
+}
+
+impl DenseRows<f64> {
+    fn product(&self, x: &[f64], out: &mut [f64]) {
+        assert!(
+            x.len() == self.n && out.len() == self.n,
+            "x and out must have n entries"
+        );
+        dense_product_f64(&self.val, self.n, x, out);
+    }
+}
+
 simd_dispatch! {
     /// `out = W x` for a dense row-major f32 W: 16 f32 lanes per row, summed in a fixed order.
-    fn dense_product(w: &[f32], n: usize, x: &[f32], out: &mut [f64]) => dense_portable;
+    fn dense_product_f32(w: &[f32], n: usize, x: &[f32], out: &mut [f64]) => dense_portable_f32;
+}
+
+simd_dispatch! {
+    /// `out = W x` for a dense row-major f64 W: 16 lanes per row, summed in a fixed order.
+    fn dense_product_f64(w: &[f64], n: usize, x: &[f64], out: &mut [f64]) => dense_portable_f64;
 }
 
 #[inline(always)]
-fn dense_portable(w: &[f32], n: usize, x: &[f32], out: &mut [f64]) {
+fn dense_portable_f32(w: &[f32], n: usize, x: &[f32], out: &mut [f64]) {
+    dense_portable(w, n, x, out)
+}
+
+#[inline(always)]
+fn dense_portable_f64(w: &[f64], n: usize, x: &[f64], out: &mut [f64]) {
+    dense_portable(w, n, x, out)
+}
+
+#[inline(always)]
+fn dense_portable<T: TableEntry>(w: &[T], n: usize, x: &[T], out: &mut [f64]) {
     for (row, o) in w.chunks_exact(n).zip(out.iter_mut()) {
-        let mut acc = [0.0f32; 16];
+        let mut acc = [T::ZERO; 16];
         let mut ws = row.chunks_exact(16);
         let mut xs = x.chunks_exact(16);
         for (wc, xc) in (&mut ws).zip(&mut xs) {
@@ -369,17 +617,17 @@ fn dense_portable(w: &[f32], n: usize, x: &[f32], out: &mut [f64]) {
                 acc[l] += wc[l] * xc[l];
             }
         }
-        let mut tail = 0.0f32;
-        for (a, b) in ws.remainder().iter().zip(xs.remainder()) {
+        let mut tail = T::ZERO;
+        for (&a, &b) in ws.remainder().iter().zip(xs.remainder()) {
             tail += a * b;
         }
-        *o = f64::from(reduce16(&acc) + tail);
+        *o = (reduce16(&acc) + tail).into();
     }
 }
 
 #[inline(always)]
-fn reduce16(a: &[f32; 16]) -> f32 {
-    let mut h = [0.0f32; 8];
+fn reduce16<T: TableEntry>(a: &[T; 16]) -> T {
+    let mut h = [T::ZERO; 8];
     for l in 0..8 {
         h[l] = a[l] + a[l + 8];
     }
@@ -564,13 +812,6 @@ simd_dispatch! {
     ) => tanh_candidate_portable;
 }
 
-/// Maximum absolute error of [`fast_tanh`] against `f64::tanh`, measured over a dense grid
-/// of [−25, 25] (and asserted by a test).
-pub const FAST_TANH_MAX_ABS_ERROR: f64 = 3.4e-16;
-
-/// Maximum error of [`fast_tanh`] relative to |tanh x|, measured as above.
-pub const FAST_TANH_MAX_REL_ERROR: f64 = 5.0e-16;
-
 /// tanh(x) rounds to ±1 in f64 from |x| ≈ 19.06: clamping there changes nothing.
 const TANH_CLAMP: f64 = 20.0;
 
@@ -582,17 +823,11 @@ const TANH_CLAMP: f64 = 20.0;
 /// r¹³, and `m = 2^k (e^r − 1) + (2^k − 1)`. |x| is clamped at 20. Multiply–adds are fused
 /// with `f64::mul_add` (correctly rounded everywhere), so every platform gives the same bits.
 ///
-/// Error against `f64::tanh`: at most [`FAST_TANH_MAX_ABS_ERROR`] absolute and
-/// [`FAST_TANH_MAX_REL_ERROR`] relative (≈ 2 ulp), tested over a dense grid of [−25, 25].
+/// Error against `f64::tanh`: at most 3.4e-16 absolute and 5e-16 relative (≈ 2 ulp),
+/// asserted by a test over a dense grid of [−25, 25].
 /// NaN gives NaN; ±∞ give ±1; −0 gives −0; subnormals keep their value.
-///
-/// ```
-/// use resq::reservoir::{fast_tanh, FAST_TANH_MAX_ABS_ERROR};
-/// assert!((fast_tanh(0.5) - 0.5f64.tanh()).abs() <= FAST_TANH_MAX_ABS_ERROR);
-/// assert_eq!(fast_tanh(40.0), 1.0);
-/// ```
 #[inline(always)]
-pub fn fast_tanh(x: f64) -> f64 {
+pub(crate) fn fast_tanh(x: f64) -> f64 {
     let a = x.abs();
     // Written so that NaN stays NaN (a comparison with NaN is false).
     let a = if a > TANH_CLAMP { TANH_CLAMP } else { a };
@@ -641,6 +876,12 @@ fn exp_m1_negative(y: f64) -> f64 {
 mod tests {
     use super::*;
     use crate::simd::axpy;
+
+    /// Maximum absolute error of [`fast_tanh`] against `f64::tanh` over [−25, 25].
+    const FAST_TANH_MAX_ABS_ERROR: f64 = 3.4e-16;
+
+    /// Maximum error of [`fast_tanh`] relative to |tanh x| over [−25, 25].
+    const FAST_TANH_MAX_REL_ERROR: f64 = 5.0e-16;
 
     #[test]
     fn fast_tanh_error_bound_holds_on_a_dense_grid() {
@@ -714,23 +955,28 @@ mod tests {
         let w: Vec<f32> = (0..n * n).map(|i| ((i * 7919) % 13) as f32 - 6.0).collect();
         let x: Vec<f32> = (0..n).map(|i| (i as f32 * 0.1).sin()).collect();
         let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
-        dense_portable(&w, n, &x, &mut a);
-        dense_product(&w, n, &x, &mut b);
+        dense_portable_f32(&w, n, &x, &mut a);
+        dense_product_f32(&w, n, &x, &mut b);
+        assert_eq!(a, b);
+        let (w, x): (Vec<f64>, Vec<f64>) = (
+            w.iter().map(|&v| v.into()).collect(),
+            x.iter().map(|&v| v.into()).collect(),
+        );
+        dense_portable_f64(&w, n, &x, &mut a);
+        dense_product_f64(&w, n, &x, &mut b);
         assert_eq!(a, b);
     }
 
     #[test]
     fn the_avx512_windows_give_the_scalar_slices_bits() {
         use crate::init::{WeightDistribution, random_sparse};
-        #[cfg(target_arch = "x86_64")]
-        let cpu_has_avx512 = std::arch::is_x86_feature_detected!("avx512f");
-        #[cfg(not(target_arch = "x86_64"))]
-        let cpu_has_avx512 = false;
-        if !cpu_has_avx512 {
+        let crate::simd::Isa::Avx512(cpu) = crate::simd::Isa::detect() else {
             // The layout is never built here (and its product would not run).
-            eprintln!("no AVX-512F on this CPU: only the scalar product is in use");
+            eprintln!(
+                "no AVX-512 on this CPU (or portable forced): only the scalar product is in use"
+            );
             return;
-        }
+        };
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         // Sizes around the window (31) and slice (16) widths; full density (31 entries of
         // a row in one window) down to 1 % (empty rows, blocks without a step).
@@ -763,7 +1009,7 @@ mod tests {
                 .collect();
             let (mut scalar, mut permuted) = (vec![0.0; n], vec![0.0; n]);
             SignedSlices::new(&w).mul_vec::<f32>(0.3, &x, &mut Vec::new(), &mut scalar);
-            let windows = SignedWindows::without_cost_model(&w);
+            let windows = SignedWindows::without_cost_model(&w, cpu);
             windows.product(0.3, &x, &mut Vec::new(), &mut permuted);
             assert_eq!(bits(&scalar), bits(&permuted), "n = {n}, density {density}");
             // The cost model picks the windows for rows with several entries per window.
@@ -812,13 +1058,44 @@ mod tests {
                 WeightStorage::Dense,
                 WeightStorage::Auto,
             ] {
-                let kernel = Kernel::new(&w, storage);
+                let kernel = Kernel::new(&w, storage, ProductPrecision::F32);
                 let (mut out, mut table) = (vec![0.0; n], Vec::new());
                 kernel.product(&x, &mut table, &mut out);
                 for (o, e) in out.iter().zip(&exact) {
                     assert!((o - e).abs() < 1e-5, "{:?}: {o} vs {e}", kernel.layout());
                 }
+                // The f64 products: within f64 rounding of the f64 CSR product (the
+                // summation orders differ only for the dense layout).
+                let kernel = Kernel::new(&w, storage, ProductPrecision::F64);
+                kernel.product(&x, &mut table, &mut out);
+                for (o, e) in out.iter().zip(&exact) {
+                    assert!((o - e).abs() < 1e-14, "{:?}: {o} vs {e}", kernel.layout());
+                }
             }
         }
+    }
+
+    #[test]
+    #[should_panic(expected = "needs x and out of length 64")]
+    fn a_product_with_a_short_x_panics_before_reading() {
+        use crate::init::{WeightDistribution, random_sparse};
+        let dist = WeightDistribution::paper_recurrent();
+        let (mut a, mut b) = (crate::seeded_rng(1), crate::seeded_rng(2));
+        let w = random_sparse(64, 64, 0.2, &dist, &mut a, &mut b);
+        let kernel = Kernel::new(&w, WeightStorage::Sparse, ProductPrecision::F32);
+        kernel.product(&[1.0; 3], &mut Vec::new(), &mut [0.0; 3]);
+    }
+
+    #[test]
+    #[should_panic(expected = "column index out of range")]
+    fn a_layout_of_a_csr_with_a_column_out_of_range_panics() {
+        let w = Csr {
+            rows: 2,
+            cols: 2,
+            row_ptr: vec![0, 1, 1],
+            col_idx: vec![7],
+            values: vec![0.5],
+        };
+        SignedSlices::new(&w);
     }
 }

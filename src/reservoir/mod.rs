@@ -20,13 +20,13 @@ mod kernel;
 mod serde_impl;
 mod windows;
 
-pub use kernel::{FAST_TANH_MAX_ABS_ERROR, FAST_TANH_MAX_REL_ERROR, WeightLayout, fast_tanh};
+pub use kernel::WeightLayout;
 
 use crate::error::{check_finite, check_len};
 use crate::init::{Csr, Stream, SubStreams, WeightDistribution, random_sparse};
 use crate::spectral::{self, SpectralMethod};
 use crate::{Error, Result};
-use kernel::Kernel;
+use kernel::{Kernel, SignedPattern, SignedSlices};
 use rand::Rng;
 
 /// The reservoir's activation function f.
@@ -37,10 +37,11 @@ use rand::Rng;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Activation {
-    /// tanh by the vectorized [`fast_tanh`] (≤ [`FAST_TANH_MAX_ABS_ERROR`] from `f64::tanh`).
+    /// tanh by a vectorized, branch-free polynomial in pure Rust: within 3.4e-16 absolute
+    /// and 5e-16 relative of `f64::tanh`, the same bits on every platform.
     #[default]
     Tanh,
-    /// `f64::tanh` from the platform's libm (≈ 9 ns per unit, not vectorized).
+    /// `f64::tanh` from the platform's libm (not vectorized: several times slower).
     TanhExact,
     /// f(z) = z: a linear reservoir.
     Identity,
@@ -64,6 +65,30 @@ pub enum WeightStorage {
     Dense,
 }
 
+/// The arithmetic of the recurrent product `W x` in every step (everything else in a step
+/// is f64).
+///
+/// ```
+/// use resq::{ReservoirConfig, reservoir::ProductPrecision};
+/// let config = ReservoirConfig { units: 50, inputs: 1, precision: ProductPrecision::F64, ..ReservoirConfig::paper() };
+/// let r = config.build(&mut resq::seeded_rng(0))?;
+/// let states = r.run(&[1.0, -1.0])?;
+/// assert_eq!(states.len(), 2 * 50);
+/// # Ok::<(), resq::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
+pub enum ProductPrecision {
+    /// An f32 copy of the state times W's values as f32 (exact for single-magnitude W, up
+    /// to the magnitude's own rounding), summed in f32: relative error ≈ 1e-7 per product,
+    /// half the memory traffic.
+    #[default]
+    F32,
+    /// f64 state, f64 W, f64 sums: the product is as accurate as the rest of the step.
+    F64,
+}
+
 /// Hyperparameters of a [`Reservoir`]; [`build`](Self::build) validates them and draws the
 /// weights.
 ///
@@ -80,6 +105,7 @@ pub enum WeightStorage {
 /// | `bias` | N(0, 0.2), 0.2 = std dev | valid distribution | entries of b |
 /// | `activation` | [`Activation::Tanh`] | — | f in eq. (5) |
 /// | `storage` | [`WeightStorage::Auto`] | — | layout of W for the product |
+/// | `precision` | [`ProductPrecision::F32`] | — | arithmetic of the product `W x` |
 /// | `spectral` | [`SpectralMethod::Auto`] | valid method | how ρ(W) is measured |
 ///
 /// ```
@@ -115,6 +141,9 @@ pub struct ReservoirConfig {
     pub activation: Activation,
     /// Layout of W.
     pub storage: WeightStorage,
+    /// Arithmetic of the product `W x` (files without it load as f32).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub precision: ProductPrecision,
     /// How the spectral radius is measured.
     #[cfg_attr(feature = "serde", serde(default))]
     pub spectral: SpectralMethod,
@@ -147,6 +176,7 @@ impl ReservoirConfig {
             bias: WeightDistribution::paper_bias(),
             activation: Activation::Tanh,
             storage: WeightStorage::Auto,
+            precision: ProductPrecision::F32,
             spectral: SpectralMethod::Auto,
         }
     }
@@ -203,9 +233,8 @@ impl ReservoirConfig {
     ///
     /// Same seed, same reservoir, bit for bit. Cost: O(nnz(W) + n · inputs) draws plus one
     /// spectral radius run for ρ(W) (the leaky map's radius is computed lazily, see
-    /// [`Reservoir::effective_spectral_radius`]), which dominates: measured medians ≈ 20 ms
-    /// for the paper's reservoir, ≈ 0.24 s for n = 2000 at 10 %, ≈ 2.0 s for n = 10 000 at
-    /// 1 % (2-core machine, `benches/reservoir.rs`).
+    /// [`Reservoir::effective_spectral_radius`]), which dominates (see
+    /// [`SpectralMethod`] for its cost).
     ///
     /// # Errors
     /// Validation errors; [`Error::NoConvergence`] if the iterative spectral radius does not
@@ -293,10 +322,10 @@ fn measure_radius(w: &Csr, shift: f64, method: SpectralMethod) -> Result<f64> {
     };
     let options = spectral::ArnoldiOptions { shift, ..options };
     if let Some(scale) = kernel::single_magnitude(&w.values)
-        && 2 * w.rows < 1 << 16
+        && SignedSlices::fits(w.rows)
     {
         // The step's sliced layout, in f64.
-        let slices = kernel::SignedSlices::new(w);
+        let slices = SignedSlices::new(w);
         let mut table = Vec::<f64>::new();
         return spectral::arnoldi_radius(
             w.rows,
@@ -307,59 +336,6 @@ fn measure_radius(w: &Csr, shift: f64, method: SpectralMethod) -> Result<f64> {
     match SignedPattern::new(w) {
         Some(signed) => spectral::arnoldi_radius(w.rows, |x, y| signed.mul_vec(x, y), &options),
         None => spectral::arnoldi_radius(w.rows, |x, y| w.mul_vec(x, y), &options),
-    }
-}
-
-/// A single-magnitude W as `s · P` with P's ±1 entries packed as u32 columns with the sign
-/// in the top bit: 4 bytes per non-zero instead of 12, for the spectral run's products
-/// when n is too large for [`kernel::SignedSlices`] (memory-bound there). f64 throughout,
-/// like [`Csr::mul_vec`].
-struct SignedPattern<'a> {
-    scale: f64,
-    row_ptr: &'a [usize],
-    entries: Vec<u32>,
-}
-
-impl<'a> SignedPattern<'a> {
-    fn new(w: &'a Csr) -> Option<Self> {
-        let scale = kernel::single_magnitude(&w.values)?;
-        if w.cols > (1 << 31) {
-            return None;
-        }
-        let entries = w
-            .col_idx
-            .iter()
-            .zip(&w.values)
-            .map(|(&c, &v)| c | (u32::from(v < 0.0) << 31))
-            .collect();
-        Some(Self {
-            scale,
-            row_ptr: &w.row_ptr,
-            entries,
-        })
-    }
-
-    /// `y = W x`: per row, four accumulators of `±x[c]` (sign flipped by a bit), then × s.
-    fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
-        let signed = |e: u32| {
-            let v = x[(e & 0x7fff_ffff) as usize];
-            f64::from_bits(v.to_bits() ^ (u64::from(e >> 31) << 63))
-        };
-        for (r, out) in y.iter_mut().enumerate() {
-            let row = &self.entries[self.row_ptr[r]..self.row_ptr[r + 1]];
-            let mut acc = [0.0f64; 4];
-            let chunks = row.chunks_exact(4);
-            let mut tail = 0.0;
-            for &e in chunks.remainder() {
-                tail += signed(e);
-            }
-            for c in chunks {
-                for l in 0..4 {
-                    acc[l] += signed(c[l]);
-                }
-            }
-            *out = self.scale * ((acc[0] + acc[1]) + (acc[2] + acc[3]) + tail);
-        }
     }
 }
 
@@ -383,6 +359,10 @@ fn effective_radius(w: &Csr, rho: f64, alpha: f64, method: SpectralMethod) -> Re
 }
 
 /// A built echo state network: fixed random weights and the update of eq. (5).
+///
+/// States are f64; the recurrent product `W x` runs in f32 by default (an f32 copy of x
+/// times W's values as f32, summed in f32) and in f64 with
+/// [`ProductPrecision::F64`] — see [`ReservoirConfig::precision`].
 ///
 /// Built by [`ReservoirConfig::build`] (so its config is valid) or deserialized (which
 /// validates). Immutable: states live in [`State`]s, so one reservoir can drive many runs.
@@ -436,7 +416,7 @@ impl Reservoir {
     ) -> Self {
         let (n, m) = (config.units, config.inputs);
         let w_in_columns: Vec<f64> = (0..m * n).map(|k| w_in[(k % n) * m + k / n]).collect();
-        let kernel = Kernel::new(&w, config.storage);
+        let kernel = Kernel::new(&w, config.storage, config.precision);
         let unreached_prefix = w_in_columns
             .chunks_exact(n.max(1))
             .map(|column| column.iter().take_while(|&&v| v == 0.0).count())
@@ -665,7 +645,8 @@ impl Reservoir {
     }
 
     /// One update of eq. (5), in place. O(nnz(W) + n · inputs); allocation-free once the
-    /// state has been stepped once.
+    /// state has been stepped once. The product `W x` runs in the config's
+    /// [`ProductPrecision`] (f32 by default); the rest of the step in f64.
     ///
     /// # Errors
     /// [`Error::DimensionMismatch`] if `state` or `input` has the wrong length;
@@ -688,12 +669,14 @@ impl Reservoir {
         Ok(())
     }
 
-    /// [`step`](Self::step) without the checks (debug builds still assert the lengths).
-    /// A wrong length panics or gives garbage; a NaN input propagates into the state.
+    /// [`step`](Self::step) without the finiteness scans: a NaN or infinite input or
+    /// state propagates into the state. The lengths are still checked (two comparisons,
+    /// negligible against the O(nnz) step), so a wrong length is a panic, never a read out
+    /// of bounds or a silently wrong state.
     ///
     /// # Panics
-    /// If `state` or `input` has the wrong length (in release builds possibly only through a
-    /// slice index out of bounds).
+    /// If `state` does not have [`units`](Self::units) entries or `input` does not have
+    /// [`inputs`](Self::inputs) entries.
     ///
     /// ```
     /// let r = resq::ReservoirConfig { units: 8, inputs: 1, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
@@ -702,8 +685,7 @@ impl Reservoir {
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn step_unchecked(&self, state: &mut State, input: &[f64]) {
-        debug_assert_eq!(state.len(), self.units());
-        debug_assert_eq!(input.len(), self.inputs());
+        self.assert_lengths(state, input, "input");
         let State { x, pre, table } = state;
         pre.resize(x.len(), 0.0);
         self.kernel.product(x, table, pre);
@@ -713,6 +695,8 @@ impl Reservoir {
 
     /// Drives the reservoir from x = 0 through `inputs` (row-major T × inputs) and returns
     /// the T states after each input (row-major T × units). O(T · (nnz(W) + n · inputs)).
+    /// Each step's product `W x` runs in the config's [`ProductPrecision`] (f32 by
+    /// default), as in [`step`](Self::step).
     ///
     /// # Errors
     /// [`Error::DimensionMismatch`] if `inputs.len()` is not a multiple of the input
@@ -798,6 +782,18 @@ impl Reservoir {
         Ok(())
     }
 
+    /// The length checks of the unchecked functions.
+    fn assert_lengths(&self, state: &State, input: &[f64], input_name: &str) {
+        assert!(
+            state.len() == self.units() && input.len() == self.inputs(),
+            "state has {} units and {input_name} {} values; the reservoir has {} units and {} inputs",
+            state.len(),
+            input.len(),
+            self.units(),
+            self.inputs()
+        );
+    }
+
     fn check_varied(&self, varied: &[usize]) -> Result<()> {
         let bad = |value: String, expected| {
             Err(Error::InvalidParameter {
@@ -820,11 +816,15 @@ impl Reservoir {
         Ok(())
     }
 
-    /// [`candidates`](Self::candidates) without the checks (debug builds assert lengths).
+    /// [`candidates`](Self::candidates) without the finiteness scans (NaN or infinite
+    /// values propagate into the candidates) and without the check that `varied` has no
+    /// repeated index (a repeated index adds its column twice). Lengths and indices are
+    /// still checked.
     ///
     /// # Panics
-    /// If `varied` is empty, or on wrong lengths or out-of-range indices (possibly only
-    /// through a slice index out of bounds in release builds).
+    /// If `state` does not have [`units`](Self::units) entries, `base_input` does not have
+    /// [`inputs`](Self::inputs) entries, `varied` is empty or holds an index ≥ inputs, or
+    /// `alternatives.len()` is not a multiple of `varied.len()`.
     ///
     /// ```
     /// let r = resq::ReservoirConfig { units: 10, inputs: 2, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
@@ -842,8 +842,18 @@ impl Reservoir {
         out: &mut Candidates,
     ) {
         let n = self.units();
-        debug_assert_eq!(state.len(), n);
-        debug_assert_eq!(base_input.len(), self.inputs());
+        self.assert_lengths(state, base_input, "base_input");
+        assert!(
+            !varied.is_empty() && varied.iter().all(|&c| c < self.inputs()),
+            "varied must list input indices < {} (got {varied:?})",
+            self.inputs()
+        );
+        assert!(
+            alternatives.len().is_multiple_of(varied.len()),
+            "alternatives has {} values, not a multiple of varied's {}",
+            alternatives.len(),
+            varied.len()
+        );
         let count = alternatives.len() / varied.len();
         out.units = n;
         out.count = count;
@@ -1188,6 +1198,13 @@ impl Candidates {
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn commit(&self, i: usize, state: &mut State) {
+        assert_eq!(
+            state.len(),
+            self.units,
+            "commit into a state of {} units from candidates of {}",
+            state.len(),
+            self.units
+        );
         state.as_mut_slice().copy_from_slice(self.state(i));
     }
 }

@@ -10,6 +10,7 @@
 
 use super::kernel::rows_by_decreasing_length;
 use crate::init::Csr;
+use crate::simd::{Avx512, Isa};
 
 /// Columns per window: lanes index 32 table entries, the last of which is the padding 0.
 const WINDOW: usize = 31;
@@ -39,6 +40,8 @@ pub(crate) struct SignedWindows {
     steps: Vec<u8>,
     /// `LANES` entry bytes per k-step.
     entries: Vec<i8>,
+    /// Proof that this CPU runs the AVX-512 product.
+    cpu: Avx512,
 }
 
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
@@ -46,16 +49,14 @@ impl SignedWindows {
     /// Lays out W (single magnitude: only the signs are kept) if this CPU has AVX-512F
     /// and the cost model expects it to beat the scalar slices.
     pub(crate) fn for_this_cpu(w: &Csr) -> Option<Self> {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            return Self::new(w);
+        match Isa::detect() {
+            Isa::Avx512(cpu) => Self::new(w, cpu),
+            _ => None,
         }
-        let _ = w;
-        None
     }
 
     /// The layout, or `None` as soon as its modelled cost reaches the scalar slices'.
-    fn new(w: &Csr) -> Option<Self> {
+    fn new(w: &Csr, cpu: Avx512) -> Option<Self> {
         let order = rows_by_decreasing_length(w);
         // The scalar slices take as many k-steps as each slice's longest (first) row.
         let budget = SCALAR_STEP_COST
@@ -64,11 +65,11 @@ impl SignedWindows {
                 .step_by(LANES)
                 .map(|&r| w.row_ptr[r + 1] - w.row_ptr[r])
                 .sum::<usize>();
-        Self::within(w, order, budget)
+        Self::within(w, order, budget, cpu)
     }
 
     /// The layout for rows in `order`, or `None` once its modelled cost reaches `budget`.
-    fn within(w: &Csr, order: Vec<usize>, budget: usize) -> Option<Self> {
+    fn within(w: &Csr, order: Vec<usize>, budget: usize, cpu: Avx512) -> Option<Self> {
         let n = w.rows;
         let blocks = w.cols.div_ceil(WINDOW) * n.div_ceil(LANES);
         let mut cost = BLOCK_COST * blocks + STEP_COST * w.nnz().div_ceil(LANES);
@@ -124,13 +125,14 @@ impl SignedWindows {
             rows: order.iter().map(|&r| r as u32).collect(),
             steps,
             entries,
+            cpu,
         })
     }
 
     /// The layout whatever the cost model says (tests compare it on every shape).
     #[cfg(test)]
-    pub(crate) fn without_cost_model(w: &Csr) -> Self {
-        Self::within(w, rows_by_decreasing_length(w), usize::MAX).expect("no budget")
+    pub(crate) fn without_cost_model(w: &Csr, cpu: Avx512) -> Self {
+        Self::within(w, rows_by_decreasing_length(w), usize::MAX, cpu).expect("no budget")
     }
 
     /// `out = scale · W x`. `scratch` holds the window tables and the running sums.
@@ -145,9 +147,9 @@ impl SignedWindows {
         );
         #[cfg(target_arch = "x86_64")]
         {
-            debug_assert!(std::arch::is_x86_feature_detected!("avx512f"));
-            // SAFETY: `for_this_cpu` builds a layout only when the CPU has AVX-512F.
-            unsafe { self.product_avx512(scale, x, scratch, out) }
+            // SAFETY: `self.cpu` is an `Avx512`, which exists only if the CPU has
+            // AVX-512F/DQ and FMA (`Isa::detect` checked); `product_avx512` needs AVX-512F.
+            unsafe { self.product_avx512(self.cpu, scale, x, scratch, out) }
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
@@ -158,7 +160,14 @@ impl SignedWindows {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    fn product_avx512(&self, scale: f64, x: &[f64], scratch: &mut Vec<f32>, out: &mut [f64]) {
+    fn product_avx512(
+        &self,
+        _proof: Avx512,
+        scale: f64,
+        x: &[f64],
+        scratch: &mut Vec<f32>,
+        out: &mut [f64],
+    ) {
         use std::arch::x86_64::{
             __m128i, _mm_loadu_si128, _mm512_castps_si512, _mm512_castsi512_ps,
             _mm512_cvtepi8_epi32, _mm512_loadu_ps, _mm512_permutex2var_ps, _mm512_set1_epi32,
