@@ -691,6 +691,127 @@ mod tests {
         }
     }
 
+    /// The reservoir builds' W (paper weights) with the options `SpectralMethod::Auto`
+    /// uses for them: Krylov–Schur here against faer's `partial_eigen`, the same operator
+    /// (`Csr::mul_vec`), the same relative residual tolerance (faer's is absolute: scaled
+    /// by ρ). Timing aid, not a check: `cargo test --lib krylov_schur_against_faer --
+    /// --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn krylov_schur_against_faer() {
+        use crate::init::{Csr, WeightDistribution, random_sparse};
+        use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+        use faer::matrix_free::LinOp;
+        use faer::matrix_free::eigen::{PartialEigenParams, partial_eigen, partial_eigen_scratch};
+        use faer::{Col, Mat, MatMut, MatRef, Par};
+
+        #[derive(Debug)]
+        struct CsrOp<'a>(&'a Csr);
+        impl LinOp<f64> for CsrOp<'_> {
+            fn apply_scratch(&self, _: usize, _: Par) -> StackReq {
+                StackReq::EMPTY
+            }
+            fn nrows(&self) -> usize {
+                self.0.rows
+            }
+            fn ncols(&self) -> usize {
+                self.0.cols
+            }
+            fn apply(
+                &self,
+                mut out: MatMut<'_, f64>,
+                rhs: MatRef<'_, f64>,
+                _: Par,
+                _: &mut MemStack,
+            ) {
+                let n = self.0.rows;
+                let (mut x, mut y) = (vec![0.0; n], vec![0.0; n]);
+                for j in 0..rhs.ncols() {
+                    for (i, xi) in x.iter_mut().enumerate() {
+                        *xi = rhs[(i, j)];
+                    }
+                    self.0.mul_vec(&x, &mut y);
+                    for (i, &yi) in y.iter().enumerate() {
+                        out[(i, j)] = yi;
+                    }
+                }
+            }
+            fn conj_apply(
+                &self,
+                out: MatMut<'_, f64>,
+                rhs: MatRef<'_, f64>,
+                par: Par,
+                stack: &mut MemStack,
+            ) {
+                self.apply(out, rhs, par, stack)
+            }
+        }
+
+        let median = |mut t: Vec<f64>| {
+            t.sort_by(f64::total_cmp);
+            t[t.len() / 2]
+        };
+        for (n, density) in [(400, 0.1), (2000, 0.1), (10_000, 0.01)] {
+            let w = random_sparse(
+                n,
+                n,
+                density,
+                &WeightDistribution::paper_recurrent(),
+                &mut crate::seeded_rng(1),
+                &mut crate::seeded_rng(2),
+            );
+            let options = SpectralMethod::Auto.iterative_options(n).unwrap();
+            let runs = 5;
+            let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+            let mut rho = 0.0;
+            for _ in 0..runs {
+                let t = std::time::Instant::now();
+                rho = arnoldi_radius(n, |x, y| w.mul_vec(x, y), &options).unwrap();
+                ours.push(t.elapsed().as_secs_f64());
+            }
+            let op = CsrOp(&w);
+            let n_eigval = 2; // the leading complex pair
+            let params = PartialEigenParams {
+                min_dim: options.kept,
+                max_dim: options.basis,
+                max_restarts: options.max_restarts,
+                ..Default::default()
+            };
+            let mut start = vec![0.0; n];
+            fill_pseudo_random(&mut start, 0x5eed);
+            let v0 = Col::<f64>::from_fn(n, |i| start[i]);
+            let mut faer_rho = 0.0;
+            let mut converged = 0;
+            for _ in 0..runs {
+                let t = std::time::Instant::now();
+                let mut mem =
+                    MemBuffer::new(partial_eigen_scratch(&op, n_eigval, Par::Seq, params));
+                let mut vectors = Mat::<c64>::zeros(n, n_eigval);
+                let mut values = vec![c64::new(0.0, 0.0); n_eigval];
+                let info = partial_eigen(
+                    vectors.as_mut(),
+                    &mut values,
+                    &op,
+                    v0.as_ref(),
+                    options.tolerance * rho,
+                    Par::Seq,
+                    MemStack::new(&mut mem),
+                    params,
+                );
+                theirs.push(t.elapsed().as_secs_f64());
+                converged = info.n_converged_eigen;
+                faer_rho = values.iter().map(|z| z.norm()).fold(0.0, f64::max);
+            }
+            println!(
+                "n = {n}, density {density}, tolerance {:e}: Krylov-Schur median {:.2} ms (rho {rho}), faer partial_eigen median {:.2} ms (rho {faer_rho}, {converged} converged), |diff|/rho {:e}",
+                options.tolerance,
+                1e3 * median(ours),
+                1e3 * median(theirs),
+                (rho - faer_rho).abs() / rho
+            );
+        }
+    }
+
     #[test]
     fn nilpotent_and_zero_matrices_have_radius_zero() {
         let zero = arnoldi_radius(5, |_, y| y.fill(0.0), &ArnoldiOptions::default()).unwrap();
