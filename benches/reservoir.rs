@@ -1,9 +1,30 @@
-//! Reservoir benchmarks: one step at several sizes and densities, three candidates vs
-//! three steps, and builds including the spectral radius.
+//! Reservoir benchmarks: one step at several sizes and densities, the f64 product against
+//! the default f32 one, three candidates vs three steps, and builds including the spectral
+//! radius.
 //!
 //! `cargo bench --bench reservoir -- --warm-up-time 1 --measurement-time 3`
+//!
+//! The eigen-solver behind the builds: resq's own restarted Arnoldi (Krylov–Schur, real
+//! arithmetic) was timed against faer 0.24's `matrix_free::eigen::partial_eigen` on the W
+//! of the three build benches, with the same operator (`Csr::mul_vec`), the same search
+//! space (the basis and kept vectors `SpectralMethod::Auto` uses) and the same relative
+//! residual tolerance (faer's absolute one set to tolerance · ρ), two eigenvalues asked of
+//! faer (the leading complex pair); medians of 5 runs on a loaded 2-core machine:
+//!
+//! | W | Krylov–Schur | faer `partial_eigen` | ratio |
+//! |---|---|---|---|
+//! | n = 400, 10 %, tol 1e-12 | 35.3 ms | 189 ms | 5.4× |
+//! | n = 2 000, 10 %, tol 1e-8 | 237 ms | 1 451 ms | 6.1× |
+//! | n = 10 000, 1 %, tol 1e-8 | 5.13 s | 19.1 s | 3.7× |
+//!
+//! Both found the same ρ (to 3e-13, 4e-10 and 1e-11 relative). faer's solver works
+//! through dense complex Schur forms of its whole search space and locks several
+//! eigenvalues; resq's tracks only the dominant Ritz pair. So resq keeps its own, and ρ
+//! values are unchanged. (The timing test is in the history: commit 1c6d5d6,
+//! `spectral::tests::krylov_schur_against_faer`.)
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use resq::reservoir::ProductPrecision;
 use resq::{Candidates, ReservoirConfig, seeded_rng};
 use std::hint::black_box;
 
@@ -33,6 +54,31 @@ fn step(c: &mut Criterion) {
             let mut t = 0;
             let id = BenchmarkId::new(format!("density_{}pct", density * 100.0), units);
             group.bench_function(id, |b| {
+                b.iter(|| {
+                    t += 1;
+                    r.step_unchecked(&mut x, black_box(&input(t)));
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+/// The step with the f64 product against the default f32 one, on the paper's weights.
+fn precision(c: &mut Criterion) {
+    let mut group = c.benchmark_group("precision");
+    for (units, density) in [(400, 0.1), (2000, 0.01), (2000, 0.1)] {
+        for precision in [ProductPrecision::F32, ProductPrecision::F64] {
+            let r = ReservoirConfig {
+                precision,
+                ..config(units, density)
+            }
+            .build(&mut seeded_rng(0))
+            .unwrap();
+            let mut x = r.zero_state();
+            let mut t = 0;
+            let name = format!("{precision:?}_density_{}pct", density * 100.0);
+            group.bench_function(BenchmarkId::new(name, units), |b| {
                 b.iter(|| {
                     t += 1;
                     r.step_unchecked(&mut x, black_box(&input(t)));
@@ -94,5 +140,5 @@ fn build(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, step, candidates, build);
+criterion_group!(benches, step, precision, candidates, build);
 criterion_main!(benches);

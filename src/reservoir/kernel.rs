@@ -67,9 +67,11 @@ enum Product {
     /// Single magnitude, f32, AVX-512 permutes: 1.6 µs against 2.9 µs for `Signed` at the
     /// paper's n = 400 (same bits).
     SignedWindows { scale: f64, windows: SignedWindows },
-    /// Single magnitude, f64: 4 bytes per non-zero, no table (also the spectral run's
-    /// product above 32 767 units).
-    SignedF64(SignedPattern),
+    /// Single magnitude, f64: the spectral run's f64 slices, from a per-thread f64 table.
+    SignedF64 { scale: f64, slices: SignedSlices },
+    /// Single magnitude, f64, above 32 767 units (too many for u16 table indices): 4 bytes
+    /// per non-zero, no table (also the spectral run's product there).
+    SignedPatternF64(SignedPattern),
     /// General values, sparse: below the dense crossover.
     Sparse32(SparseRows<f32>),
     /// General values, sparse, f64.
@@ -120,9 +122,15 @@ impl Kernel {
             };
         }
         if f64_product {
-            return match SignedPattern::new(w) {
-                Some(pattern) => Product::SignedF64(pattern),
-                None => Product::Sparse64(SparseRows::new(w)),
+            return match magnitude {
+                Some(scale) if SignedSlices::fits(n) => Product::SignedF64 {
+                    scale,
+                    slices: SignedSlices::new(w),
+                },
+                _ => match SignedPattern::new(w) {
+                    Some(pattern) => Product::SignedPatternF64(pattern),
+                    None => Product::Sparse64(SparseRows::new(w)),
+                },
             };
         }
         match magnitude {
@@ -140,9 +148,10 @@ impl Kernel {
     pub(crate) fn layout(&self) -> WeightLayout {
         match self.product {
             Product::Zero => WeightLayout::Zero,
-            Product::Signed { .. } | Product::SignedWindows { .. } | Product::SignedF64(_) => {
-                WeightLayout::SignedSparse
-            }
+            Product::Signed { .. }
+            | Product::SignedWindows { .. }
+            | Product::SignedF64 { .. }
+            | Product::SignedPatternF64(_) => WeightLayout::SignedSparse,
             Product::Sparse32(_) | Product::Sparse64(_) => WeightLayout::Sparse,
             Product::Dense32(_) | Product::Dense64(_) => WeightLayout::Dense,
         }
@@ -165,7 +174,15 @@ impl Kernel {
             Product::Zero => out.fill(0.0),
             Product::Signed { scale, slices } => slices.mul_vec(*scale, x, table, out),
             Product::SignedWindows { scale, windows } => windows.product(*scale, x, table, out),
-            Product::SignedF64(pattern) => pattern.mul_vec(x, out),
+            Product::SignedF64 { scale, slices } => {
+                // A per-thread table: the state's scratch is f32, and the reservoir is
+                // shared between threads.
+                thread_local! {
+                    static TABLE: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+                }
+                TABLE.with_borrow_mut(|table| slices.mul_vec(*scale, x, table, out));
+            }
+            Product::SignedPatternF64(pattern) => pattern.mul_vec(x, out),
             Product::Sparse32(rows) => {
                 fill_f32(table, x);
                 rows.product(table, out);
@@ -1073,6 +1090,26 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_signed_pattern_matches_the_f64_csr_product() {
+        use crate::init::{WeightDistribution, random_sparse};
+        let n = 300;
+        let w = random_sparse(
+            n,
+            n,
+            0.05,
+            &WeightDistribution::paper_recurrent(),
+            &mut crate::seeded_rng(3),
+            &mut crate::seeded_rng(4),
+        );
+        let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin()).collect();
+        let (mut exact, mut signed) = (vec![0.0; n], vec![0.0; n]);
+        w.mul_vec(&x, &mut exact);
+        SignedPattern::new(&w).unwrap().mul_vec(&x, &mut signed);
+        // Same four-accumulator order as the CSR product, on exact ±1 · x terms.
+        assert_eq!(exact, signed);
     }
 
     #[test]
