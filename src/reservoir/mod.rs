@@ -36,6 +36,7 @@ use rand::Rng;
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub enum Activation {
     /// tanh by a vectorized, branch-free polynomial in pure Rust: within 3.4e-16 absolute
     /// and 5e-16 relative of `f64::tanh`, the same bits on every platform.
@@ -54,6 +55,7 @@ pub enum Activation {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
 pub enum WeightStorage {
     /// Sparse below a measured density crossover (≈ 35 % for single-magnitude W, ≈ 15 %
     /// otherwise) and for n > 4096; dense above.
