@@ -84,6 +84,21 @@ pub enum Error {
         /// The diagonal entry `Σ w x²` the removal would leave.
         remaining: f64,
     },
+    /// A finite value so large that the computation it enters would overflow (e.g. a
+    /// reservoir state beyond the range of the f32 product).
+    #[error(
+        "{what} holds {value:e} at index {index}, beyond ±{limit:e}: the computation would overflow"
+    )]
+    OutOfRange {
+        /// Which argument held it.
+        what: &'static str,
+        /// Flat index of the first offending element.
+        index: usize,
+        /// The value.
+        value: f64,
+        /// The largest magnitude accepted there.
+        limit: f64,
+    },
     /// An iterative method did not converge.
     #[error("{what} did not converge in {iterations} iterations (last residual {residual:e})")]
     NoConvergence {
@@ -122,6 +137,21 @@ pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
     match crate::simd::first_non_finite_f64(values) {
         Some(index) => Err(Error::NotFinite { what, index }),
         None => Ok(()),
+    }
+}
+
+/// Returns [`Error::NotFinite`] for the first NaN or infinite element of `values`, and
+/// [`Error::OutOfRange`] for the first finite one beyond `±limit`.
+pub(crate) fn check_bounded(what: &'static str, values: &[f64], limit: f64) -> Result<()> {
+    match crate::simd::first_beyond_f64(values, limit) {
+        None => Ok(()),
+        Some(index) if values[index].is_finite() => Err(Error::OutOfRange {
+            what,
+            index,
+            value: values[index],
+            limit,
+        }),
+        Some(index) => Err(Error::NotFinite { what, index }),
     }
 }
 

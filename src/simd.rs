@@ -169,6 +169,27 @@ fn first_non_finite_f32_portable(values: &[f32]) -> Option<usize> {
     first_non_finite_portable(values)
 }
 
+/// Index of the first value that is NaN or beyond `±limit` (blocks folded without
+/// branches, as in [`first_non_finite_portable`]).
+#[inline(always)]
+fn first_beyond_portable(values: &[f64], limit: f64) -> Option<usize> {
+    const BLOCK: usize = 512;
+    let inside = |v: f64| v.abs() <= limit;
+    let block = values
+        .chunks(BLOCK)
+        .position(|b| !b.iter().fold(true, |ok, &v| ok & inside(v)))?;
+    let start = block * BLOCK;
+    values[start..]
+        .iter()
+        .position(|&v| !inside(v))
+        .map(|i| start + i)
+}
+
+simd_dispatch! {
+    /// Index of the first value of `values` that is NaN or beyond `±limit`.
+    pub(crate) fn first_beyond_f64(values: &[f64], limit: f64) -> Option<usize> => first_beyond_portable;
+}
+
 simd_dispatch! {
     /// Index of the first NaN or ±∞ in `values`.
     pub(crate) fn first_non_finite_f64(values: &[f64]) -> Option<usize> => first_non_finite_f64_portable;

@@ -1020,3 +1020,74 @@ fn huge_but_finite_recurrent_weights_are_rescaled_like_any_other() {
     assert!((a.spectral_radius() - 0.9).abs() < 1e-9);
     assert_eq!(a.weights_dense(), b.weights_dense());
 }
+
+#[test]
+fn states_and_inputs_that_would_overflow_are_refused_and_ok_results_are_finite() {
+    let r = small(30, 2).build(&mut seeded_rng(1)).unwrap();
+    // A finite state beyond the f32 product's range: refused, the state unchanged.
+    let mut huge = State::from_vec(vec![1e308; 30]);
+    match r.step(&mut huge, &[0.0, 0.0]) {
+        Err(Error::OutOfRange {
+            what: "state",
+            index: 0,
+            value,
+            limit,
+        }) => assert!(value == 1e308 && limit < 1e38, "{limit}"),
+        other => panic!("expected OutOfRange for the state, got {other:?}"),
+    }
+    assert_eq!(huge.as_slice(), &[1e308; 30][..]);
+    // A linear reservoir driven by huge finite inputs: refused, not infinite states.
+    let linear = ReservoirConfig {
+        activation: Activation::Identity,
+        ..small(30, 2)
+    }
+    .build(&mut seeded_rng(1))
+    .unwrap();
+    let mut x = linear.zero_state();
+    assert!(matches!(
+        linear.step(&mut x, &[1e308, -1e308]),
+        Err(Error::OutOfRange { what: "input", .. })
+    ));
+    assert!(matches!(
+        linear.run(&[1.0, 1e308]),
+        Err(Error::OutOfRange {
+            what: "inputs",
+            index: 1,
+            ..
+        })
+    ));
+    // An unstable linear reservoir diverges: every Ok state is finite, and the step that
+    // would overflow is an error.
+    let unstable = ReservoirConfig {
+        activation: Activation::Identity,
+        spectral_radius: 50.0,
+        leak_rate: 1.0,
+        ..small(30, 2)
+    }
+    .build(&mut seeded_rng(1))
+    .unwrap();
+    let mut x = unstable.zero_state();
+    let mut steps = 0;
+    let err = loop {
+        match unstable.step(&mut x, &[1.0, -1.0]) {
+            Ok(()) => {
+                assert!(x.as_slice().iter().all(|v| v.is_finite()), "step {steps}");
+                steps += 1;
+                assert!(steps < 1_000, "never diverged");
+            }
+            Err(e) => break e,
+        }
+    };
+    assert!(
+        matches!(err, Error::OutOfRange { what: "state", .. }),
+        "{err:?}"
+    );
+    let inputs: Vec<f64> = [1.0, -1.0].repeat(steps + 5);
+    match unstable.run(&inputs) {
+        Err(Error::OutOfRange { what, index, .. }) => {
+            assert!(what.starts_with("states"), "{what}");
+            assert!(index / 30 < steps + 5);
+        }
+        other => panic!("expected the run to report the divergence, got {other:?}"),
+    }
+}

@@ -22,7 +22,7 @@ mod windows;
 
 pub use kernel::WeightLayout;
 
-use crate::error::{check_finite, check_len};
+use crate::error::{check_bounded, check_len};
 use crate::init::{Csr, Stream, SubStreams, WeightDistribution, random_sparse};
 use crate::spectral::{self, SpectralMethod};
 use crate::{Error, Result};
@@ -432,9 +432,69 @@ pub struct Reservoir {
     /// ρ((1−α)I + αW), computed on first use (it costs a second eigenvalue run).
     effective_rho: std::sync::OnceLock<f64>,
     kernel: Kernel,
+    /// The largest state and input magnitudes a step accepts.
+    limits: StepLimits,
     /// Per input, how many leading units its W_in column does not reach: candidates that
     /// vary only such inputs share those units' next state.
     unreached_prefix: Vec<usize>,
+}
+
+/// `e` with its element index moved by `offset` (for errors found in one row of a larger
+/// output).
+fn shift_index(e: Error, offset: usize) -> Error {
+    match e {
+        Error::NotFinite { what, index } => Error::NotFinite {
+            what,
+            index: index + offset,
+        },
+        Error::OutOfRange {
+            what,
+            index,
+            value,
+            limit,
+        } => Error::OutOfRange {
+            what,
+            index: index + offset,
+            value,
+            limit,
+        },
+        other => other,
+    }
+}
+
+/// The magnitudes below which a step cannot overflow, so that its result is finite.
+///
+/// `|W x|` is at most the largest absolute row sum of W times `max |x|`, and the product
+/// runs in f32 (or f64): states are accepted up to half the product's range over that row
+/// sum. Inputs are accepted up to a quarter of f64's range over the largest absolute row
+/// sum of W_in. The pre-activation is then finite, and so is the next state (for every
+/// activation: tanh is bounded, the identity passes a finite value on).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StepLimits {
+    state: f64,
+    input: f64,
+}
+
+impl StepLimits {
+    fn new(w: &Csr, w_in: &[f64], inputs: usize, precision: ProductPrecision) -> Self {
+        let range = match precision {
+            ProductPrecision::F64 => f64::MAX,
+            _ => f64::from(f32::MAX),
+        };
+        let row_sum = w
+            .row_ptr
+            .windows(2)
+            .map(|r| w.values[r[0]..r[1]].iter().map(|v| v.abs()).sum::<f64>())
+            .fold(1.0f64, f64::max);
+        let input_row_sum = w_in
+            .chunks_exact(inputs.max(1))
+            .map(|row| row.iter().map(|v| v.abs()).sum::<f64>())
+            .fold(1.0f64, f64::max);
+        StepLimits {
+            state: range / 2.0 / row_sum,
+            input: f64::MAX / 4.0 / input_row_sum,
+        }
+    }
 }
 
 /// Candidates share a prefix of units only when it is at least this long (a shorter one
@@ -453,6 +513,7 @@ impl Reservoir {
         let (n, m) = (config.units, config.inputs);
         let w_in_columns: Vec<f64> = (0..m * n).map(|k| w_in[(k % n) * m + k / n]).collect();
         let kernel = Kernel::new(&w, config.storage, config.precision);
+        let limits = StepLimits::new(&w, &w_in, m, config.precision);
         let unreached_prefix = w_in_columns
             .chunks_exact(n.max(1))
             .map(|column| column.iter().take_while(|&&v| v == 0.0).count())
@@ -468,6 +529,7 @@ impl Reservoir {
                 .map(std::sync::OnceLock::from)
                 .unwrap_or_default(),
             kernel,
+            limits,
             unreached_prefix,
         }
     }
@@ -699,8 +761,8 @@ impl Reservoir {
     pub fn step(&self, state: &mut State, input: &[f64]) -> Result<()> {
         check_len("state", self.units(), state.len())?;
         check_len("input", self.inputs(), input.len())?;
-        check_finite("input", input)?;
-        check_finite("state", state.as_slice())?;
+        check_bounded("input", input, self.limits.input)?;
+        check_bounded("state", state.as_slice(), self.limits.state)?;
         self.step_unchecked(state, input);
         Ok(())
     }
@@ -747,10 +809,24 @@ impl Reservoir {
     pub fn run(&self, inputs: &[f64]) -> Result<Vec<f64>> {
         let m = self.inputs();
         check_len("inputs", inputs.len() / m * m, inputs.len())?;
-        check_finite("inputs", inputs)?;
+        check_bounded("inputs", inputs, self.limits.input)?;
         let mut state = self.zero_state();
         let mut states = Vec::with_capacity(inputs.len() / m * self.units());
+        // A tanh state stays in [−1, 1]; a linear one can grow past the product's range.
+        let bounded = matches!(
+            self.config.activation,
+            Activation::Tanh | Activation::TanhExact
+        );
         for u in inputs.chunks_exact(m) {
+            if !bounded {
+                let start = states.len() - state.len().min(states.len());
+                check_bounded(
+                    "states (a linear reservoir diverged; index into the returned states)",
+                    state.as_slice(),
+                    self.limits.state,
+                )
+                .map_err(|e| shift_index(e, start))?;
+            }
             self.step_unchecked(&mut state, u);
             states.extend_from_slice(state.as_slice());
         }
@@ -811,9 +887,9 @@ impl Reservoir {
             alternatives.len() / varied.len() * varied.len(),
             alternatives.len(),
         )?;
-        check_finite("input", base_input)?;
-        check_finite("alternatives", alternatives)?;
-        check_finite("state", state.as_slice())?;
+        check_bounded("input", base_input, self.limits.input)?;
+        check_bounded("alternatives", alternatives, self.limits.input)?;
+        check_bounded("state", state.as_slice(), self.limits.state)?;
         self.candidates_unchecked(state, base_input, varied, alternatives, out);
         Ok(())
     }
