@@ -748,8 +748,11 @@ impl Reservoir {
     ///
     /// # Errors
     /// [`Error::DimensionMismatch`] if `state` or `input` has the wrong length;
-    /// [`Error::NotFinite`] for a NaN or infinite input (or state). The state is unchanged
-    /// on error.
+    /// [`Error::NotFinite`] for a NaN or infinite input (or state); [`Error::OutOfRange`]
+    /// for a finite input or state so large that the step could overflow (states beyond
+    /// half the product's range over W's largest absolute row sum; inputs beyond a quarter
+    /// of f64's range over W_in's). So an `Ok` state is always finite. The state is
+    /// unchanged on error.
     ///
     /// ```
     /// let r = resq::ReservoirConfig { units: 8, inputs: 2, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
@@ -798,7 +801,9 @@ impl Reservoir {
     ///
     /// # Errors
     /// [`Error::DimensionMismatch`] if `inputs.len()` is not a multiple of the input
-    /// dimension; [`Error::NotFinite`] for a NaN or infinite input.
+    /// dimension; [`Error::NotFinite`] for a NaN or infinite input; [`Error::OutOfRange`]
+    /// for an input beyond [`step`](Self::step)'s bound, or (linear activation only) for a
+    /// state that grew past it: the reservoir diverged, and the index says where.
     ///
     /// ```
     /// let r = resq::ReservoirConfig { units: 5, inputs: 2, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
@@ -853,7 +858,8 @@ impl Reservoir {
     /// [`Error::DimensionMismatch`] for a wrong `state` or `base_input` length or an
     /// `alternatives` length that is not a multiple of `varied.len()`;
     /// [`Error::InvalidParameter`] (`varied`) for an empty list, an index ≥ inputs or a
-    /// repeated index; [`Error::NotFinite`] for NaN/inf in the inputs or state.
+    /// repeated index; [`Error::NotFinite`] for NaN/inf in the inputs or state;
+    /// [`Error::OutOfRange`] as for [`step`](Self::step).
     ///
     /// ```
     /// use resq::{Candidates, ReservoirConfig, seeded_rng};
