@@ -79,14 +79,59 @@ pub enum Error {
         /// Residual at the last iteration.
         residual: f64,
     },
-    /// A deserialized model is inconsistent (wrong shapes, invalid values, broken
-    /// invariants): it was rejected instead of producing a wrong model.
-    #[error("invalid model data in {what}: {reason}")]
+    /// A model file or deserialized model is inconsistent (unparsable, wrong shapes,
+    /// invalid values, broken invariants, a checksum that does not match): it was
+    /// rejected instead of producing a wrong model.
+    ///
+    /// ```
+    /// let e = resq::io::from_json_str::<resq::Readout>("{").unwrap_err();
+    /// assert!(matches!(e, resq::Error::InvalidModel { .. }));
+    /// assert!(std::error::Error::source(&e).is_some()); // the parser's own error
+    /// ```
+    #[error("invalid model data in {what}: {field} should be {expected}, found {found}")]
     InvalidModel {
-        /// The part of the model that is inconsistent.
+        /// The model part that is inconsistent (`"reservoir"`, `"readout"`).
         what: &'static str,
-        /// What is wrong with it.
-        reason: String,
+        /// The field, as spelled in the file (`"weights.row_ptr"`), or `"file"` when the
+        /// text does not parse.
+        field: String,
+        /// What it should be.
+        expected: String,
+        /// What was found.
+        found: String,
+        /// The underlying error, when there is one (the JSON parser's, an I/O error, the
+        /// validation error of a part).
+        #[source]
+        source: Option<Box<dyn std::error::Error + Send + Sync + 'static>>,
+    },
+    /// A size whose memory cannot be allocated: its byte count overflows, exceeds what
+    /// an allocation may be (`isize::MAX`), or the allocator refused it. Reported before
+    /// anything is mutated, instead of aborting the process.
+    ///
+    /// ```
+    /// let e = resq::NormalEquations::new(usize::MAX / 2, 1).unwrap_err();
+    /// assert!(matches!(e, resq::Error::TooLarge { what: "normal equations", .. }));
+    /// ```
+    #[error("{what} needs {requested_bytes} bytes, which cannot be allocated")]
+    TooLarge {
+        /// What was to be allocated.
+        what: &'static str,
+        /// The bytes asked for (saturated at `u128::MAX` when even that overflows).
+        requested_bytes: u128,
+    },
+    /// Reading or writing a model file failed.
+    ///
+    /// ```
+    /// let e = resq::io::load_json::<resq::Readout>("/nonexistent/readout.json").unwrap_err();
+    /// assert!(matches!(e, resq::Error::Io { .. }));
+    /// ```
+    #[error("I/O error on {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
     },
     /// An [`Environment`](crate::Environment) returned an error; the agent's state was
     /// left consistent (the episode in progress is abandoned).
@@ -107,6 +152,22 @@ pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
     match crate::simd::first_non_finite_f64(values) {
         Some(index) => Err(Error::NotFinite { what, index }),
         None => Ok(()),
+    }
+}
+
+/// [`Error::InvalidModel`] without a source.
+pub(crate) fn invalid_model(
+    what: &'static str,
+    field: impl Into<String>,
+    expected: impl Into<String>,
+    found: impl Into<String>,
+) -> Error {
+    Error::InvalidModel {
+        what,
+        field: field.into(),
+        expected: expected.into(),
+        found: found.into(),
+        source: None,
     }
 }
 

@@ -251,27 +251,14 @@ impl WeightDistribution {
 /// A build draws one 256-bit key from the caller's generator and derives a ChaCha8 stream
 /// per weight group from it, so changing, say, the density of W leaves the input weights
 /// and the bias unchanged.
-///
-/// ```
-/// use resq::init::{Stream, SubStreams};
-/// use rand::RngExt;
-/// let streams = SubStreams::new(&mut resq::seeded_rng(0));
-/// let a: u64 = streams.stream(Stream::Bias).random();
-/// let b: u64 = streams.stream(Stream::Bias).random();
-/// assert_eq!(a, b);
-/// ```
 #[derive(Debug, Clone)]
-pub struct SubStreams {
+pub(crate) struct SubStreams {
     key: [u8; 32],
 }
 
 /// The weight groups that get their own random stream (see [`SubStreams`]).
-///
-/// ```
-/// assert_ne!(resq::init::Stream::Pattern as u64, resq::init::Stream::Bias as u64);
-/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Stream {
+pub(crate) enum Stream {
     /// Positions of W's non-zeros.
     Pattern = 0,
     /// Values of W's non-zeros.
@@ -286,24 +273,14 @@ pub enum Stream {
 
 impl SubStreams {
     /// Draws the key from `rng` (32 bytes).
-    ///
-    /// ```
-    /// let _ = resq::init::SubStreams::new(&mut resq::seeded_rng(7));
-    /// ```
-    pub fn new<R: Rng + ?Sized>(rng: &mut R) -> Self {
+    pub(crate) fn new<R: Rng + ?Sized>(rng: &mut R) -> Self {
         let mut key = [0u8; 32];
         rng.fill_bytes(&mut key);
         Self { key }
     }
 
     /// A fresh generator for `which`; calling it twice gives the same sequence.
-    ///
-    /// ```
-    /// use resq::init::{Stream, SubStreams};
-    /// let s = SubStreams::new(&mut resq::seeded_rng(0));
-    /// let _rng = s.stream(Stream::Values);
-    /// ```
-    pub fn stream(&self, which: Stream) -> SeededRng {
+    pub(crate) fn stream(&self, which: Stream) -> SeededRng {
         let mut rng = SeededRng::from_seed(self.key);
         rng.set_stream(which as u64);
         rng
@@ -312,31 +289,138 @@ impl SubStreams {
 
 /// A sparse matrix in compressed sparse row form, f64 values, sorted column indices.
 ///
+/// Built only through [`Csr::new`], which checks every invariant, so a `Csr` is always
+/// well formed (row pointers monotone from 0 to nnz, columns in bounds and strictly
+/// increasing within a row, values finite).
+///
 /// ```
 /// use resq::init::Csr;
-/// let m = Csr { rows: 2, cols: 2, row_ptr: vec![0, 1, 2], col_idx: vec![1, 0], values: vec![2.0, 3.0] };
+/// let m = Csr::new(2, 2, vec![0, 1, 2], vec![1, 0], vec![2.0, 3.0])?;
 /// assert_eq!(m.to_dense(), vec![0.0, 2.0, 3.0, 0.0]);
+/// assert_eq!((m.rows(), m.cols(), m.row_ptr(), m.col_idx()), (2, 2, &[0, 1, 2][..], &[1, 0][..]));
+/// # Ok::<(), resq::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Csr {
     /// Number of rows.
-    pub rows: usize,
+    pub(crate) rows: usize,
     /// Number of columns.
-    pub cols: usize,
+    pub(crate) cols: usize,
     /// `row_ptr[i]..row_ptr[i + 1]` indexes row `i`'s entries; length `rows + 1`.
-    pub row_ptr: Vec<usize>,
+    pub(crate) row_ptr: Vec<usize>,
     /// Column of each entry, strictly increasing within a row.
-    pub col_idx: Vec<u32>,
+    pub(crate) col_idx: Vec<u32>,
     /// Value of each entry.
-    pub values: Vec<f64>,
+    pub(crate) values: Vec<f64>,
 }
 
 impl Csr {
+    /// A `rows × cols` matrix from its CSR arrays, checked (see [`validate`](Self::validate)).
+    ///
+    /// # Errors
+    /// [`Error::InvalidModel`] naming the first broken invariant.
+    ///
+    /// ```
+    /// let m = resq::init::Csr::new(1, 3, vec![0, 2], vec![0, 2], vec![1.0, -1.0])?;
+    /// assert_eq!(m.nnz(), 2);
+    /// assert!(resq::init::Csr::new(2, 2, vec![0, 5, 1], vec![0], vec![0.9]).is_err());
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn new(
+        rows: usize,
+        cols: usize,
+        row_ptr: Vec<usize>,
+        col_idx: Vec<u32>,
+        values: Vec<f64>,
+    ) -> Result<Self> {
+        let m = Csr {
+            rows,
+            cols,
+            row_ptr,
+            col_idx,
+            values,
+        };
+        m.validate()?;
+        Ok(m)
+    }
+
+    /// The `rows × cols` zero matrix (no stored entries). O(rows).
+    ///
+    /// # Errors
+    /// [`Error::TooLarge`] if `rows + 1` row pointers cannot be allocated.
+    ///
+    /// ```
+    /// assert_eq!(resq::init::Csr::zeros(3, 3)?.nnz(), 0);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn zeros(rows: usize, cols: usize) -> Result<Self> {
+        Ok(Csr {
+            rows,
+            cols,
+            row_ptr: crate::memory::try_filled("row pointers", rows as u128 + 1, 0)?,
+            col_idx: Vec::new(),
+            values: Vec::new(),
+        })
+    }
+
+    /// Number of rows.
+    ///
+    /// ```
+    /// assert_eq!(resq::init::Csr::zeros(3, 2)?.rows(), 3);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Number of columns.
+    ///
+    /// ```
+    /// assert_eq!(resq::init::Csr::zeros(3, 2)?.cols(), 2);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    /// Row pointers: row `i`'s entries are `row_ptr()[i]..row_ptr()[i + 1]`; `rows + 1`
+    /// of them.
+    ///
+    /// ```
+    /// assert_eq!(resq::init::Csr::zeros(2, 2)?.row_ptr(), &[0, 0, 0]);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn row_ptr(&self) -> &[usize] {
+        &self.row_ptr
+    }
+
+    /// Column of each entry, strictly increasing within a row.
+    ///
+    /// ```
+    /// let m = resq::init::Csr::new(1, 4, vec![0, 2], vec![1, 3], vec![1.0, 2.0])?;
+    /// assert_eq!(m.col_idx(), &[1, 3]);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn col_idx(&self) -> &[u32] {
+        &self.col_idx
+    }
+
+    /// Value of each entry, in row-major order.
+    ///
+    /// ```
+    /// let m = resq::init::Csr::new(1, 4, vec![0, 2], vec![1, 3], vec![1.0, 2.0])?;
+    /// assert_eq!(m.values(), &[1.0, 2.0]);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
     /// Number of stored entries.
     ///
     /// ```
-    /// let m = resq::init::Csr { rows: 1, cols: 1, row_ptr: vec![0, 0], col_idx: vec![], values: vec![] };
-    /// assert_eq!(m.nnz(), 0);
+    /// assert_eq!(resq::init::Csr::zeros(1, 1)?.nnz(), 0);
+    /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn nnz(&self) -> usize {
         self.values.len()
@@ -349,10 +433,11 @@ impl Csr {
     ///
     /// ```
     /// use resq::init::Csr;
-    /// let m = Csr { rows: 1, cols: 2, row_ptr: vec![0, 2], col_idx: vec![0, 1], values: vec![1.0, 2.0] };
+    /// let m = Csr::new(1, 2, vec![0, 2], vec![0, 1], vec![1.0, 2.0])?;
     /// let mut y = [0.0];
     /// m.mul_vec(&[3.0, 4.0], &mut y);
     /// assert_eq!(y, [11.0]);
+    /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
         assert_eq!(x.len(), self.cols, "x length");
@@ -366,8 +451,9 @@ impl Csr {
     /// The matrix as a dense row-major `rows × cols` vector. O(rows·cols).
     ///
     /// ```
-    /// let m = resq::init::Csr { rows: 1, cols: 2, row_ptr: vec![0, 1], col_idx: vec![1], values: vec![5.0] };
+    /// let m = resq::init::Csr::new(1, 2, vec![0, 1], vec![1], vec![5.0])?;
     /// assert_eq!(m.to_dense(), vec![0.0, 5.0]);
+    /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn to_dense(&self) -> Vec<f64> {
         let mut dense = vec![0.0; self.rows * self.cols];
@@ -380,59 +466,89 @@ impl Csr {
     }
 
     /// Checks the structure: lengths, `row_ptr` monotone from 0 to nnz, columns in bounds
-    /// and strictly increasing in each row, values finite.
+    /// and strictly increasing in each row, values finite. O(rows + nnz); never indexes
+    /// out of bounds, whatever the arrays hold.
     ///
     /// # Errors
     /// [`Error::InvalidModel`] naming the first broken invariant.
     ///
     /// ```
-    /// let bad = resq::init::Csr { rows: 1, cols: 1, row_ptr: vec![0, 1], col_idx: vec![3], values: vec![1.0] };
-    /// assert!(bad.validate().is_err());
+    /// let m = resq::init::Csr::zeros(1, 1)?;
+    /// assert!(m.validate().is_ok());
+    /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn validate(&self) -> Result<()> {
-        let fail = |reason: String| {
-            Err(Error::InvalidModel {
-                what: "recurrent weights (CSR)",
-                reason,
-            })
+        let fail = |field: &str, expected: String, found: String| {
+            Err(crate::error::invalid_model(
+                "sparse matrix",
+                field,
+                expected,
+                found,
+            ))
         };
-        if self.row_ptr.len() != self.rows + 1 {
-            return fail(format!(
-                "row_ptr has {} entries, expected {}",
-                self.row_ptr.len(),
-                self.rows + 1
-            ));
+        let nnz = self.values.len();
+        if self.cols as u128 > 1 << 32 {
+            return fail(
+                "cols",
+                "at most 2^32 (u32 column indices)".into(),
+                self.cols.to_string(),
+            );
         }
-        if self.col_idx.len() != self.values.len() {
-            return fail(format!(
-                "{} column indices for {} values",
-                self.col_idx.len(),
-                self.values.len()
-            ));
+        if self.row_ptr.len() != self.rows.wrapping_add(1) || self.rows == usize::MAX {
+            return fail(
+                "row_ptr",
+                format!("rows + 1 = {} entries", self.rows as u128 + 1),
+                format!("{} entries", self.row_ptr.len()),
+            );
         }
-        if self.row_ptr[0] != 0 || self.row_ptr[self.rows] != self.nnz() {
-            return fail(format!("row_ptr must run from 0 to {}", self.nnz()));
+        if self.col_idx.len() != nnz {
+            return fail(
+                "col_idx",
+                format!("one column index per value ({nnz})"),
+                format!("{} indices", self.col_idx.len()),
+            );
+        }
+        if self.row_ptr[0] != 0 {
+            return fail("row_ptr[0]", "0".into(), self.row_ptr[0].to_string());
+        }
+        if self.row_ptr[self.rows] != nnz {
+            return fail(
+                &format!("row_ptr[{}]", self.rows),
+                format!("the number of entries, {nnz}"),
+                self.row_ptr[self.rows].to_string(),
+            );
         }
         for r in 0..self.rows {
             let (start, end) = (self.row_ptr[r], self.row_ptr[r + 1]);
-            if start > end {
-                return fail(format!("row_ptr decreases at row {r}"));
+            if start > end || end > nnz {
+                return fail(
+                    &format!("row_ptr[{}]", r + 1),
+                    format!("in [{start}, {nnz}] (non-decreasing, at most nnz)"),
+                    end.to_string(),
+                );
             }
             let cols = &self.col_idx[start..end];
             if let Some(&c) = cols.iter().find(|&&c| c as usize >= self.cols) {
-                return fail(format!(
-                    "column index {c} out of bounds in row {r} ({} columns)",
-                    self.cols
-                ));
+                return fail(
+                    &format!("col_idx (row {r})"),
+                    format!("< cols = {}", self.cols),
+                    c.to_string(),
+                );
             }
-            if cols.windows(2).any(|w| w[0] >= w[1]) {
-                return fail(format!(
-                    "column indices of row {r} are not strictly increasing"
-                ));
+            if let Some(w) = cols.windows(2).find(|w| w[0] >= w[1]) {
+                return fail(
+                    &format!("col_idx (row {r})"),
+                    "strictly increasing within a row".into(),
+                    format!("{} then {}", w[0], w[1]),
+                );
             }
         }
-        if let Some(k) = self.values.iter().position(|v| !v.is_finite()) {
-            return fail(format!("non-finite value at entry {k}"));
+        if let Some(k) = crate::simd::first_non_finite_f64(&self.values) {
+            return fail(
+                &format!("values[{k}]"),
+                "finite".into(),
+                self.values[k].to_string(),
+            );
         }
         Ok(())
     }
@@ -443,6 +559,10 @@ impl Csr {
 ///
 /// Positions come from `pattern_rng` by geometric skipping (O(nnz) draws, not O(rows·cols)),
 /// values from `value_rng`, so the value distribution does not move the pattern.
+///
+/// # Panics
+/// If `rows × cols` positions cannot be indexed or the buffers cannot be allocated
+/// (a reservoir build reports that as [`Error::TooLarge`] instead).
 ///
 /// ```
 /// use resq::init::{random_sparse, WeightDistribution};
@@ -459,9 +579,28 @@ pub fn random_sparse<R1: Rng + ?Sized, R2: Rng + ?Sized>(
     pattern_rng: &mut R1,
     value_rng: &mut R2,
 ) -> Csr {
-    let total = rows * cols;
-    let mut row_ptr = Vec::with_capacity(rows + 1);
-    let mut col_idx = Vec::with_capacity((total as f64 * density * 1.05) as usize + 16);
+    match try_random_sparse(rows, cols, density, values, pattern_rng, value_rng) {
+        Ok(m) => m,
+        Err(e) => panic!("random_sparse: {e}"),
+    }
+}
+
+/// [`random_sparse`] with its sizes checked and its buffers reserved fallibly, up front.
+pub(crate) fn try_random_sparse<R1: Rng + ?Sized, R2: Rng + ?Sized>(
+    rows: usize,
+    cols: usize,
+    density: f64,
+    values: &WeightDistribution,
+    pattern_rng: &mut R1,
+    value_rng: &mut R2,
+) -> Result<Csr> {
+    let total = crate::memory::product(rows, cols);
+    // Flat positions are usize: the whole matrix must be indexable.
+    crate::memory::checked_len::<u8>("sparse matrix positions", total)?;
+    let expected = (total as f64 * density * 1.05) as u128 + 16;
+    let mut row_ptr = crate::memory::try_with_capacity("row pointers", rows as u128 + 1)?;
+    let mut col_idx = crate::memory::try_with_capacity("column indices", expected)?;
+    let mut drawn: Vec<f64> = crate::memory::try_with_capacity("weights", expected)?;
     row_ptr.push(0);
     let mut flat = next_present(0, density, pattern_rng);
     for r in 0..rows {
@@ -472,16 +611,14 @@ pub fn random_sparse<R1: Rng + ?Sized, R2: Rng + ?Sized>(
         }
         row_ptr.push(col_idx.len());
     }
-    let values = (0..col_idx.len())
-        .map(|_| values.sample(value_rng))
-        .collect();
-    Csr {
+    drawn.extend((0..col_idx.len()).map(|_| values.sample(value_rng)));
+    Ok(Csr {
         rows,
         cols,
         row_ptr,
         col_idx,
-        values,
-    }
+        values: drawn,
+    })
 }
 
 /// `Σ values[k] · x[cols[k]]` with four independent accumulators (a fixed order, so the

@@ -64,6 +64,9 @@ mod env;
 mod error;
 pub mod fitted_q;
 pub mod init;
+#[cfg(feature = "serde")]
+pub mod io;
+mod memory;
 pub mod metrics;
 pub mod readout;
 pub mod reservoir;

@@ -312,9 +312,9 @@ fn density_and_values_match_the_configuration() {
         (nnz - total * p).abs() < 5.0 * (total * p * (1.0 - p)).sqrt(),
         "nnz {nnz}"
     );
-    let s = w.values[0].abs();
-    assert!(w.values.iter().all(|v| v.abs() == s), "single magnitude");
-    let positive = w.values.iter().filter(|v| **v > 0.0).count() as f64;
+    let s = w.values()[0].abs();
+    assert!(w.values().iter().all(|v| v.abs() == s), "single magnitude");
+    let positive = w.values().iter().filter(|v| **v > 0.0).count() as f64;
     assert!(
         (positive - nnz / 2.0).abs() < 5.0 * (nnz * 0.25).sqrt(),
         "positive {positive}"
@@ -810,10 +810,10 @@ fn value_stability_seed_0() {
     let r = ReservoirConfig::paper().build(&mut seeded_rng(0)).unwrap();
     let w = r.weights();
     let first: Vec<(u32, f64)> = w
-        .col_idx
+        .col_idx()
         .iter()
         .copied()
-        .zip(w.values.iter().copied())
+        .zip(w.values().iter().copied())
         .take(3)
         .collect();
     let pinned_w_in = &r.input_weights()[..6];

@@ -99,7 +99,10 @@ impl FittedQ {
     ///
     /// # Errors
     ///
-    /// Validation errors of `config`; [`Error::DimensionMismatch`](crate::Error::DimensionMismatch) if the reservoir's
+    /// Validation errors of `config`; [`Error::TooLarge`](crate::Error::TooLarge) if the
+    /// reservoir and the accumulator's 16(n+1)² bytes cannot be allocated (asked for up
+    /// front, before anything is built);
+    /// [`Error::DimensionMismatch`](crate::Error::DimensionMismatch) if the reservoir's
     /// inputs are not `env.observation_dim()` + the action width, or the encoding's
     /// number of actions differs from the environment's.
     ///
@@ -110,6 +113,17 @@ impl FittedQ {
     /// ```
     pub fn new<E: Environment + ?Sized>(config: FittedQConfig, env: &E) -> Result<Self> {
         config.validate()?;
+        // The reservoir and the accumulator (16 bytes per sum of the (n+1)² Gram matrix),
+        // asked for together before either is built.
+        let m = config.reservoir.units as u128 + 1;
+        let accumulator = crate::memory::bytes_of::<[f64; 2]>(m.saturating_mul(m + 1));
+        crate::memory::check_obtainable(
+            "FittedQ reservoir and accumulator",
+            config
+                .reservoir
+                .estimated_bytes()
+                .saturating_add(accumulator),
+        )?;
         let reservoir = config
             .reservoir
             .build(&mut stream(config.seed, RESERVOIR_STREAM))?;

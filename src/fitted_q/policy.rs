@@ -223,7 +223,10 @@ impl<'a> Policy<'a> {
         episodes: usize,
         rng: &mut dyn Rng,
     ) -> Result<Evaluation> {
-        let mut reports = Vec::with_capacity(episodes);
+        let mut reports = crate::memory::try_with_capacity::<EpisodeReport>(
+            "evaluation reports",
+            episodes as u128,
+        )?;
         for i in 0..episodes {
             let mut report = self.episode(env, rng, None)?;
             report.episode = i as u64;
@@ -322,6 +325,7 @@ impl TryFrom<TrainedAgentData> for TrainedAgent {
     type Error = Error;
     fn try_from(d: TrainedAgentData) -> Result<Self> {
         TrainedAgent::new(d.config, d.reservoir, d.readout)
+            .map_err(|e| crate::io::rejected("trained agent", e))
     }
 }
 
@@ -343,21 +347,27 @@ impl TrainedAgent {
     pub fn new(config: FittedQConfig, reservoir: Reservoir, readout: Readout) -> Result<Self> {
         config.validate()?;
         if reservoir.config() != &config.reservoir {
-            return Err(Error::InvalidModel {
-                what: "trained agent",
-                reason: "the reservoir was not built from config.reservoir".into(),
-            });
+            return Err(crate::error::invalid_model(
+                "trained agent",
+                "reservoir.config",
+                "equal to config.reservoir",
+                "a different reservoir config",
+            ));
         }
         if readout.n_features() != reservoir.units() || readout.n_outputs() != 1 {
-            return Err(Error::InvalidModel {
-                what: "trained agent",
-                reason: format!(
-                    "readout maps {} features to {} outputs; the critic needs {} → 1",
-                    readout.n_features(),
-                    readout.n_outputs(),
+            return Err(crate::error::invalid_model(
+                "trained agent",
+                "readout",
+                format!(
+                    "{} features → 1 output (the reservoir's units)",
                     reservoir.units()
                 ),
-            });
+                format!(
+                    "{} features → {} outputs",
+                    readout.n_features(),
+                    readout.n_outputs()
+                ),
+            ));
         }
         Ok(TrainedAgent {
             config,

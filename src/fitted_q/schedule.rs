@@ -37,6 +37,7 @@ impl TryFrom<ScheduleData> for EpsilonSchedule {
     type Error = Error;
     fn try_from(d: ScheduleData) -> Result<Self> {
         EpsilonSchedule::new(d.values, d.switches)
+            .map_err(|e| crate::io::rejected("epsilon schedule", e))
     }
 }
 

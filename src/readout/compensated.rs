@@ -19,11 +19,12 @@ pub(super) struct CompensatedSums {
 }
 
 impl CompensatedSums {
-    pub(super) fn zeros(len: usize) -> Self {
-        CompensatedSums {
-            hi: vec![0.0; len],
-            lo: vec![0.0; len],
-        }
+    /// `len` zero sums (u128: a size that wraps is rejected), reserved fallibly.
+    pub(super) fn try_zeros(what: &'static str, len: u128) -> crate::Result<Self> {
+        Ok(CompensatedSums {
+            hi: crate::memory::try_filled(what, len, 0.0)?,
+            lo: crate::memory::try_filled(what, len, 0.0)?,
+        })
     }
 
     pub(super) fn clear(&mut self) {
@@ -93,7 +94,7 @@ mod tests {
 
     #[test]
     fn compensated_sums_cancel_exactly() {
-        let mut c = CompensatedSums::zeros(1);
+        let mut c = CompensatedSums::try_zeros("test", 1).unwrap();
         let vals = [1e16, 1.0, -1e16, 3.5e-7, 123.456];
         for v in vals {
             c.fold(0, &[v], 1.0);

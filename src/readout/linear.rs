@@ -71,10 +71,7 @@ impl TryFrom<ReadoutMirror> for Readout {
             m.intercept,
             FitDiagnostics::NOT_FITTED,
         )
-        .map_err(|e| Error::InvalidModel {
-            what: "readout",
-            reason: e.to_string(),
-        })
+        .map_err(|e| crate::io::rejected("readout", e))
     }
 }
 
@@ -108,7 +105,14 @@ impl Readout {
     ) -> Result<Self> {
         check_sizes(n_features, n_outputs)?;
         check_len("intercept", n_outputs, intercept.len())?;
-        check_len("weights", n_outputs * n_features, weights.len())?;
+        // A product that wraps cannot equal a real length: the sizes are inconsistent.
+        let expected = n_outputs.checked_mul(n_features).ok_or(Error::TooLarge {
+            what: "readout weights",
+            requested_bytes: crate::memory::bytes_of::<f64>(crate::memory::product(
+                n_outputs, n_features,
+            )),
+        })?;
+        check_len("weights", expected, weights.len())?;
         check_finite("weights", &weights)?;
         check_finite("intercept", &intercept)?;
         Ok(Readout {

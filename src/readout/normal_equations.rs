@@ -76,10 +76,11 @@ struct Batch<'a, T> {
 
 impl NormalEquations {
     /// An empty accumulator for `n_features` inputs and `n_outputs` outputs.
-    /// Allocates O((n+1)²).
+    /// Allocates 16((n+1)² + (n+1)·n_outputs) bytes, reserved fallibly.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] if either size is 0.
+    /// [`Error::InvalidParameter`] if either size is 0; [`Error::TooLarge`] if the sums
+    /// cannot be allocated (their size overflows, or the allocator refuses it).
     ///
     /// ```
     /// let eq = resq::NormalEquations::new(400, 1)?;
@@ -88,13 +89,16 @@ impl NormalEquations {
     /// ```
     pub fn new(n_features: usize, n_outputs: usize) -> Result<Self> {
         check_sizes(n_features, n_outputs)?;
-        let m = n_features + 1;
+        let m = n_features as u128 + 1;
+        let (gram_len, rhs_len) = (m.saturating_mul(m), m.saturating_mul(n_outputs as u128));
+        let bytes = crate::memory::bytes_of::<[f64; 2]>(gram_len.saturating_add(rhs_len));
+        crate::memory::check_obtainable("normal equations", bytes)?;
         Ok(NormalEquations {
             n_features,
             n_outputs,
             samples: 0,
-            gram: CompensatedSums::zeros(m * m),
-            rhs: CompensatedSums::zeros(m * n_outputs),
+            gram: CompensatedSums::try_zeros("normal equations", gram_len)?,
+            rhs: CompensatedSums::try_zeros("normal equations", rhs_len)?,
             work: Workspace::default(),
             extra_work: Vec::new(),
             threads: 1,

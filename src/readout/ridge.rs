@@ -182,7 +182,9 @@ impl TryFrom<RidgeMirror> for Ridge {
             fit_intercept: m.fit_intercept,
             solver: m.solver,
         };
-        ridge.validate()?;
+        ridge
+            .validate()
+            .map_err(|e| crate::io::rejected("ridge", e))?;
         Ok(ridge)
     }
 }

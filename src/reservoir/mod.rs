@@ -23,7 +23,7 @@ mod windows;
 pub use kernel::{FAST_TANH_MAX_ABS_ERROR, FAST_TANH_MAX_REL_ERROR, WeightLayout, fast_tanh};
 
 use crate::error::{check_finite, check_len};
-use crate::init::{Csr, Stream, SubStreams, WeightDistribution, random_sparse};
+use crate::init::{Csr, Stream, SubStreams, WeightDistribution, try_random_sparse};
 use crate::spectral::{self, SpectralMethod};
 use crate::{Error, Result};
 use kernel::Kernel;
@@ -155,7 +155,9 @@ impl ReservoirConfig {
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad field (or
-    /// [`WeightDistribution::validate`]'s errors for a distribution).
+    /// [`WeightDistribution::validate`]'s errors for a distribution);
+    /// [`Error::TooLarge`] if a weight array's size overflows (`units` above 2³², or
+    /// `units × inputs` values beyond what one allocation may hold).
     ///
     /// ```
     /// use resq::{Error, ReservoirConfig};
@@ -176,6 +178,7 @@ impl ReservoirConfig {
         if self.inputs == 0 {
             return invalid("inputs", "0".into(), ">= 1");
         }
+        self.check_sizes()?;
         if !(self.leak_rate > 0.0 && self.leak_rate <= 1.0) {
             return invalid("leak_rate", self.leak_rate.to_string(), "in (0, 1]");
         }
@@ -223,20 +226,23 @@ impl ReservoirConfig {
     /// ```
     pub fn build<R: Rng + ?Sized>(&self, rng: &mut R) -> Result<Reservoir> {
         self.validate()?;
+        crate::memory::check_obtainable("reservoir", self.estimated_bytes())?;
         let streams = SubStreams::new(rng);
         let n = self.units;
         let (w, rho) = self.draw_recurrent(&streams)?;
-        let w_in = random_sparse(
+        let w_in = try_random_sparse(
             n,
             self.inputs,
             self.input_density,
             &self.input_weights,
             &mut streams.stream(Stream::Input),
             &mut streams.stream(Stream::InputValues),
-        )
+        )?
         .to_dense();
+        drawn_finite("input_weights", &self.input_weights, &w_in)?;
         let mut bias_rng = streams.stream(Stream::Bias);
-        let bias = (0..n).map(|_| self.bias.sample(&mut bias_rng)).collect();
+        let bias: Vec<f64> = (0..n).map(|_| self.bias.sample(&mut bias_rng)).collect();
+        drawn_finite("bias", &self.bias, &bias)?;
         let effective = known_effective_radius(&w, rho, self.leak_rate);
         Ok(Reservoir::assemble(
             self.clone(),
@@ -248,27 +254,58 @@ impl ReservoirConfig {
         ))
     }
 
+    /// Rejects sizes whose arrays could not even be indexed: W's columns are u32, and
+    /// W_in holds `units × inputs` f64 values in two layouts.
+    fn check_sizes(&self) -> Result<()> {
+        if self.units as u128 > 1 << 32 {
+            return Err(Error::TooLarge {
+                what: "recurrent weights (units > 2^32)",
+                requested_bytes: crate::memory::bytes_of::<f64>(crate::memory::product(
+                    self.units, self.units,
+                )),
+            });
+        }
+        let w_in = crate::memory::product(self.units, self.inputs);
+        crate::memory::checked_len::<[f64; 2]>("input weights", w_in)?;
+        Ok(())
+    }
+
+    /// The build's peak memory, approximately: W as CSR (12 bytes per expected
+    /// non-zero) and its product layout and spectral copy (≤ 12 more, or 4n² dense),
+    /// W_in in two f64 layouts, the bias and the row pointers.
+    pub(crate) fn estimated_bytes(&self) -> u128 {
+        use crate::memory::{bytes_of, product};
+        let n = self.units;
+        let nnz = if self.spectral_radius == 0.0 {
+            0
+        } else {
+            (product(n, n) as f64 * self.density * 1.05) as u128
+        };
+        let dense = match self.storage {
+            WeightStorage::Dense => bytes_of::<f32>(product(n, n)),
+            _ => 0,
+        };
+        bytes_of::<[u8; 24]>(nnz)
+            .saturating_add(dense)
+            .saturating_add(bytes_of::<[f64; 2]>(product(n, self.inputs)))
+            .saturating_add(bytes_of::<[f64; 2]>(n as u128 + 1))
+    }
+
     /// W rescaled to the target radius, and its measured radius.
     fn draw_recurrent(&self, streams: &SubStreams) -> Result<(Csr, f64)> {
         let n = self.units;
         if self.spectral_radius == 0.0 {
-            let empty = Csr {
-                rows: n,
-                cols: n,
-                row_ptr: vec![0; n + 1],
-                col_idx: vec![],
-                values: vec![],
-            };
-            return Ok((empty, 0.0));
+            return Ok((Csr::zeros(n, n)?, 0.0));
         }
-        let mut w = random_sparse(
+        let mut w = try_random_sparse(
             n,
             n,
             self.density,
             &self.weights,
             &mut streams.stream(Stream::Pattern),
             &mut streams.stream(Stream::Values),
-        );
+        )?;
+        drawn_finite("weights", &self.weights, &w.values)?;
         let rho0 = measure_radius(&w, 0.0, self.spectral)?;
         // A nilpotent W measures as rounding noise, not exactly 0: rescaling that noise to
         // the target would blow W up by orders of magnitude.
@@ -282,7 +319,37 @@ impl ReservoirConfig {
         }
         let scale = self.spectral_radius / rho0;
         w.values.iter_mut().for_each(|v| *v *= scale);
+        // The product runs in f32: a rescaled weight beyond its range would be infinite.
+        if let Some(v) = w.values.iter().find(|v| !fits_f32(**v)) {
+            return Err(Error::InvalidParameter {
+                name: "spectral_radius",
+                value: format!("{} (a rescaled weight is {v})", self.spectral_radius),
+                expected: "a radius whose rescaled weights stay within f32 range",
+            });
+        }
         Ok((w, rho0 * scale))
+    }
+}
+
+/// Whether `v` is finite and stays finite as an f32.
+pub(crate) fn fits_f32(v: f64) -> bool {
+    v.is_finite() && v.abs() <= f32::MAX as f64
+}
+
+/// A build whose drawn weights are not all finite is an error (such a reservoir could
+/// not be saved: JSON has no infinities).
+fn drawn_finite(
+    name: &'static str,
+    distribution: &WeightDistribution,
+    drawn: &[f64],
+) -> Result<()> {
+    match crate::simd::first_non_finite_f64(drawn) {
+        None => Ok(()),
+        Some(index) => Err(Error::InvalidParameter {
+            name,
+            value: format!("{distribution:?} (draw {index} is {})", drawn[index]),
+            expected: "a distribution whose draws are finite",
+        }),
     }
 }
 

@@ -1,14 +1,27 @@
 //! Serialization of a built [`Reservoir`] through plain mirror types (faer and the kernel
-//! layouts are not serialized: the kernel is rebuilt from W on loading). Loading validates
-//! everything a corrupt or hand-edited file could break.
+//! layouts are not serialized: the kernel is rebuilt from W on loading).
+//!
+//! Loading validates everything a corrupt or hand-edited file could break, before
+//! anything is built from it: the config, W's CSR structure, every array's length against
+//! the config's shape, finiteness (W within f32 range, since the product runs in f32),
+//! the radii, and the memory the kernel will take. Values that are consistent but wrong
+//! (W scaled by 3, an edited effective radius) are caught by a checksum: saving stores
+//! the FNV-1a hash of everything that determines the dynamics, and loading recomputes it.
+//! Files written before the checksum existed load too; for them ρ(W) is recomputed by the
+//! config's method and compared, and a stored effective radius is discarded (it is
+//! recomputed on first use).
 
-use super::{Reservoir, ReservoirConfig};
-use crate::Error;
+use super::{Activation, Reservoir, ReservoirConfig, WeightStorage, fits_f32};
+use crate::error::invalid_model;
 use crate::init::Csr;
+use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 
-/// Relative tolerance between the stored ρ(W) and the config's target.
+/// Relative tolerance between the stored ρ(W) and the config's target, or the recomputed
+/// ρ(W) of a file without checksum.
 const RADIUS_TOLERANCE: f64 = 1e-6;
+
+const WHAT: &str = "reservoir";
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -20,6 +33,9 @@ pub(super) struct ReservoirData {
     spectral_radius: f64,
     /// `None` (null) if it had not been computed yet: it is then computed on first use.
     effective_spectral_radius: Option<f64>,
+    /// FNV-1a hash of the dynamics ([`checksum`]); absent in files of resq 0.1.0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    checksum: Option<u64>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -34,6 +50,8 @@ struct CsrData {
 
 impl From<Reservoir> for ReservoirData {
     fn from(r: Reservoir) -> Self {
+        let effective = r.effective_rho.get().copied();
+        let checksum = checksum(&r.config, &r.w, &r.w_in, &r.bias, r.rho, effective);
         let Csr {
             rows,
             cols,
@@ -53,7 +71,8 @@ impl From<Reservoir> for ReservoirData {
             input_weights: r.w_in,
             bias: r.bias,
             spectral_radius: r.rho,
-            effective_spectral_radius: r.effective_rho.get().copied(),
+            effective_spectral_radius: effective,
+            checksum: Some(checksum),
         }
     }
 }
@@ -61,8 +80,14 @@ impl From<Reservoir> for ReservoirData {
 impl TryFrom<ReservoirData> for Reservoir {
     type Error = Error;
 
-    fn try_from(d: ReservoirData) -> Result<Self, Error> {
-        d.config.validate()?;
+    fn try_from(d: ReservoirData) -> Result<Self> {
+        validated(d).map_err(|e| crate::io::rejected(WHAT, e))
+    }
+}
+
+fn validated(d: ReservoirData) -> Result<Reservoir> {
+    {
+        d.config.validate().map_err(|e| part_error("config", e))?;
         let (n, m) = (d.config.units, d.config.inputs);
         let CsrData {
             rows,
@@ -71,68 +96,195 @@ impl TryFrom<ReservoirData> for Reservoir {
             col_idx,
             values,
         } = d.weights;
-        let w = Csr {
-            rows,
-            cols,
-            row_ptr,
-            col_idx,
-            values,
-        };
-        if w.rows != n || w.cols != n {
-            return Err(model(
-                "recurrent weights",
-                format!("shape {}×{}, config says {n}×{n}", w.rows, w.cols),
+        if rows != n || cols != n {
+            return Err(invalid_model(
+                WHAT,
+                "weights.rows, weights.cols",
+                format!("{n} × {n} (config.units)"),
+                format!("{rows} × {cols}"),
             ));
         }
-        w.validate()?;
-        crate::error::check_len("input_weights", n * m, d.input_weights.len())?;
-        crate::error::check_finite("input_weights", &d.input_weights)?;
-        crate::error::check_len("bias", n, d.bias.len())?;
-        crate::error::check_finite("bias", &d.bias)?;
-        check_radii(
-            &d.config,
-            &w,
-            d.spectral_radius,
-            d.effective_spectral_radius,
-        )?;
+        let w =
+            Csr::new(rows, cols, row_ptr, col_idx, values).map_err(|e| part_error("weights", e))?;
+        if let Some(k) = w.values.iter().position(|v| !fits_f32(*v)) {
+            return Err(invalid_model(
+                WHAT,
+                format!("weights.values[{k}]"),
+                "within f32 range (the product runs in f32)",
+                w.values[k].to_string(),
+            ));
+        }
+        check_array("input_weights", n * m, &d.input_weights)?;
+        check_array("bias", n, &d.bias)?;
+        crate::memory::check_obtainable("reservoir", kernel_bytes(&d.config, &w))?;
+        let mut effective = d.effective_spectral_radius;
+        match d.checksum {
+            Some(stored) => {
+                let computed = checksum(
+                    &d.config,
+                    &w,
+                    &d.input_weights,
+                    &d.bias,
+                    d.spectral_radius,
+                    effective,
+                );
+                if stored != computed {
+                    return Err(invalid_model(
+                        WHAT,
+                        "checksum",
+                        format!("{computed} (the hash of the weights, radii and config)"),
+                        stored.to_string(),
+                    ));
+                }
+            }
+            None => {
+                check_measured_radius(&d.config, &w, d.spectral_radius)?;
+                effective = None;
+            }
+        }
+        check_radii(&d.config, &w, d.spectral_radius, effective)?;
         Ok(Reservoir::assemble(
             d.config,
             w,
             d.input_weights,
             d.bias,
             d.spectral_radius,
-            d.effective_spectral_radius,
+            effective,
         ))
     }
 }
 
-fn model(what: &'static str, reason: String) -> Error {
-    Error::InvalidModel { what, reason }
+/// A part's validation error as the reservoir's [`Error::InvalidModel`], kept as source.
+fn part_error(field: &str, e: Error) -> Error {
+    Error::InvalidModel {
+        what: WHAT,
+        field: field.into(),
+        expected: "valid".into(),
+        found: e.to_string(),
+        source: Some(Box::new(e)),
+    }
 }
 
-/// The stored radii must be those the config asks for (they are not recomputed: that
-/// would cost as much as a build).
-fn check_radii(
+fn check_array(field: &'static str, expected: usize, values: &[f64]) -> Result<()> {
+    if values.len() != expected {
+        return Err(invalid_model(
+            WHAT,
+            field,
+            format!("{expected} values (from config.units and config.inputs)"),
+            format!("{} values", values.len()),
+        ));
+    }
+    match crate::simd::first_non_finite_f64(values) {
+        Some(k) => Err(invalid_model(
+            WHAT,
+            format!("{field}[{k}]"),
+            "finite",
+            values[k].to_string(),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Bytes the kernel and W_in layouts built from `w` take, at most (4 n² for a dense
+/// layout, which `Auto` chooses only for n ≤ 4096).
+fn kernel_bytes(config: &ReservoirConfig, w: &Csr) -> u128 {
+    use crate::memory::{bytes_of, product};
+    let n = config.units;
+    let dense = match config.storage {
+        WeightStorage::Dense => bytes_of::<f32>(product(n, n)),
+        _ => 0,
+    };
+    bytes_of::<[u8; 24]>(w.nnz() as u128)
+        .saturating_add(dense)
+        .saturating_add(bytes_of::<f64>(product(n, config.inputs)))
+}
+
+/// FNV-1a (64 bit) over the bits of everything that determines the dynamics, in a fixed
+/// order: the shape, α, the activation, the target radius, W, W_in, b and both radii.
+/// O(nnz + n · inputs).
+fn checksum(
     config: &ReservoirConfig,
     w: &Csr,
+    w_in: &[f64],
+    bias: &[f64],
     rho: f64,
     effective: Option<f64>,
-) -> Result<(), Error> {
+) -> u64 {
+    let mut hash = Fnv1a::new();
+    let activation = match config.activation {
+        Activation::Tanh => 0,
+        Activation::TanhExact => 1,
+        Activation::Identity => 2,
+    };
+    hash.words([config.units as u64, config.inputs as u64, activation]);
+    hash.floats(&[config.leak_rate, config.spectral_radius, rho]);
+    hash.words([effective.map_or(u64::MAX, f64::to_bits)]);
+    hash.words(w.row_ptr.iter().map(|&p| p as u64));
+    hash.words(w.col_idx.iter().map(|&c| u64::from(c)));
+    hash.floats(&w.values);
+    hash.floats(w_in);
+    hash.floats(bias);
+    hash.0
+}
+
+struct Fnv1a(u64);
+
+impl Fnv1a {
+    fn new() -> Self {
+        Fnv1a(0xcbf2_9ce4_8422_2325)
+    }
+
+    fn words(&mut self, words: impl IntoIterator<Item = u64>) {
+        for word in words {
+            for byte in word.to_le_bytes() {
+                self.0 = (self.0 ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+
+    fn floats(&mut self, values: &[f64]) {
+        self.words(values.iter().map(|v| v.to_bits()));
+    }
+}
+
+/// A file without checksum: ρ(W) recomputed by the config's method must match the stored
+/// one (one eigenvalue run, the cost of a build's).
+fn check_measured_radius(config: &ReservoirConfig, w: &Csr, rho: f64) -> Result<()> {
+    if w.nnz() == 0 {
+        return Ok(()); // check_radii requires the target 0 then
+    }
+    let measured = super::measure_radius(w, 0.0, config.spectral)
+        .map_err(|e| part_error("spectral_radius", e))?;
+    if !((measured - rho).abs() <= RADIUS_TOLERANCE * measured.max(rho)) {
+        return Err(invalid_model(
+            WHAT,
+            "spectral_radius",
+            format!("ρ(W) recomputed from the weights, {measured}"),
+            rho.to_string(),
+        ));
+    }
+    Ok(())
+}
+
+/// The stored radii must be those the config asks for, and the effective radius within
+/// its bound.
+fn check_radii(config: &ReservoirConfig, w: &Csr, rho: f64, effective: Option<f64>) -> Result<()> {
     let target = config.spectral_radius;
     if target == 0.0 {
         if w.nnz() != 0 || rho != 0.0 {
-            return Err(model(
-                "spectral radius",
-                format!(
-                    "target 0 needs W = 0, found {} non-zeros and ρ = {rho}",
-                    w.nnz()
-                ),
+            return Err(invalid_model(
+                WHAT,
+                "weights, spectral_radius",
+                "W = 0 and ρ = 0 (config.spectral_radius is 0)",
+                format!("{} non-zeros and ρ = {rho}", w.nnz()),
             ));
         }
-    } else if (rho - target).abs() > RADIUS_TOLERANCE * target || rho.is_nan() {
-        return Err(model(
-            "spectral radius",
-            format!("stored ρ = {rho}, config target {target}"),
+    } else if !((rho - target).abs() <= RADIUS_TOLERANCE * target) {
+        return Err(invalid_model(
+            WHAT,
+            "spectral_radius",
+            format!("config.spectral_radius = {target}"),
+            rho.to_string(),
         ));
     }
     let alpha = config.leak_rate;
@@ -141,9 +293,11 @@ fn check_radii(
         return Ok(());
     };
     if !(effective.is_finite() && effective >= 0.0 && effective <= bound * (1.0 + 1e-9)) {
-        return Err(model(
-            "effective spectral radius",
-            format!("{effective} is not in [0, 1 − α + αρ = {bound}]"),
+        return Err(invalid_model(
+            WHAT,
+            "effective_spectral_radius",
+            format!("in [0, 1 − α + αρ = {bound}]"),
+            effective.to_string(),
         ));
     }
     Ok(())
