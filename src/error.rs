@@ -171,6 +171,60 @@ pub(crate) fn invalid_model(
     }
 }
 
+/// What a validation error says about a model's value, as the (field, expected, found)
+/// of an [`Error::InvalidModel`].
+pub(crate) fn describe(e: &Error) -> (String, String, String) {
+    match e {
+        Error::InvalidModel {
+            field,
+            expected,
+            found,
+            ..
+        } => (field.clone(), expected.clone(), found.clone()),
+        Error::InvalidParameter {
+            name,
+            value,
+            expected,
+        } => ((*name).into(), (*expected).into(), value.clone()),
+        Error::DimensionMismatch {
+            what,
+            expected,
+            found,
+        } => (
+            (*what).into(),
+            format!("length {expected}"),
+            format!("length {found}"),
+        ),
+        Error::NotFinite { what, index } => (
+            format!("{what}[{index}]"),
+            "finite".into(),
+            "NaN or infinite".into(),
+        ),
+        Error::TooLarge {
+            what,
+            requested_bytes,
+        } => (
+            (*what).into(),
+            "a size that can be allocated".into(),
+            format!("{requested_bytes} bytes"),
+        ),
+        other => ("value".into(), "valid".into(), other.to_string()),
+    }
+}
+
+/// A part's validation error `e` as the model's [`Error::InvalidModel`]: its field
+/// prefixed with `part.`, `e` kept as source.
+pub(crate) fn in_part(what: &'static str, part: &str, e: Error) -> Error {
+    let (field, expected, found) = describe(&e);
+    Error::InvalidModel {
+        what,
+        field: format!("{part}.{field}"),
+        expected,
+        found,
+        source: Some(Box::new(e)),
+    }
+}
+
 /// Returns [`Error::DimensionMismatch`] unless `found == expected`.
 pub(crate) fn check_len(what: &'static str, expected: usize, found: usize) -> Result<()> {
     if expected == found {

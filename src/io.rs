@@ -49,60 +49,16 @@ thread_local! {
 /// Records `e` as the reason a deserialization fails (the first, innermost one wins) and
 /// returns it; every validating `TryFrom` of a mirror type calls this.
 pub(crate) fn rejected(what: &'static str, e: Error) -> Error {
-    let rejection = match &e {
-        Error::InvalidModel {
-            what,
-            field,
-            expected,
-            found,
-            ..
-        } => Rejection {
-            what,
-            field: field.clone(),
-            expected: expected.clone(),
-            found: found.clone(),
-        },
-        Error::InvalidParameter {
-            name,
-            value,
-            expected,
-        } => Rejection {
-            what,
-            field: (*name).into(),
-            expected: (*expected).into(),
-            found: value.clone(),
-        },
-        Error::DimensionMismatch {
-            what: field,
-            expected,
-            found,
-        } => Rejection {
-            what,
-            field: (*field).into(),
-            expected: format!("length {expected}"),
-            found: format!("length {found}"),
-        },
-        Error::NotFinite { what: field, index } => Rejection {
-            what,
-            field: format!("{field}[{index}]"),
-            expected: "finite".into(),
-            found: "NaN or infinite".into(),
-        },
-        Error::TooLarge {
-            what: field,
-            requested_bytes,
-        } => Rejection {
-            what,
-            field: (*field).into(),
-            expected: "a size that can be allocated".into(),
-            found: format!("{requested_bytes} bytes"),
-        },
-        other => Rejection {
-            what,
-            field: "value".into(),
-            expected: "valid".into(),
-            found: other.to_string(),
-        },
+    let what = match &e {
+        Error::InvalidModel { what, .. } => what,
+        _ => what,
+    };
+    let (field, expected, found) = crate::error::describe(&e);
+    let rejection = Rejection {
+        what,
+        field,
+        expected,
+        found,
     };
     REJECTION.with(|r| {
         r.borrow_mut().get_or_insert(rejection);

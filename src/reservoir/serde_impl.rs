@@ -154,15 +154,8 @@ fn validated(d: ReservoirData) -> Result<Reservoir> {
     }
 }
 
-/// A part's validation error as the reservoir's [`Error::InvalidModel`], kept as source.
-fn part_error(field: &str, e: Error) -> Error {
-    Error::InvalidModel {
-        what: WHAT,
-        field: field.into(),
-        expected: "valid".into(),
-        found: e.to_string(),
-        source: Some(Box::new(e)),
-    }
+fn part_error(part: &str, e: Error) -> Error {
+    crate::error::in_part(WHAT, part, e)
 }
 
 fn check_array(field: &'static str, expected: usize, values: &[f64]) -> Result<()> {

@@ -1,0 +1,535 @@
+//! Model files: every kind of corruption is a typed error, never a panic or a silently
+//! wrong model; sizes that cannot be allocated are errors, not aborts; every model type
+//! saves and loads back to the same model.
+
+mod common;
+
+use common::CuedTMaze;
+use resq::init::{Csr, WeightDistribution};
+use resq::spectral::SpectralMethod;
+use resq::{
+    Activation, EpsilonSchedule, Error, FittedQ, FittedQConfig, NormalEquations, Readout,
+    Reservoir, ReservoirConfig, Ridge, TrainedAgent, WeightStorage, io, seeded_rng,
+};
+use serde_json::{Value, json};
+
+fn small_config(units: usize, inputs: usize) -> ReservoirConfig {
+    ReservoirConfig {
+        units,
+        inputs,
+        ..ReservoirConfig::paper()
+    }
+}
+
+fn small_reservoir() -> Reservoir {
+    small_config(40, 3).build(&mut seeded_rng(3)).unwrap()
+}
+
+fn to_value<T: serde::Serialize + serde::de::DeserializeOwned>(model: &T) -> Value {
+    serde_json::from_str(&io::to_json_string(model).unwrap()).unwrap()
+}
+
+fn load<T: serde::de::DeserializeOwned>(value: &Value) -> resq::Result<T> {
+    io::from_json_str(&value.to_string())
+}
+
+/// The field an `InvalidModel` names, or a panic with what was returned instead.
+fn rejected_field<T: std::fmt::Debug>(result: resq::Result<T>) -> String {
+    match result {
+        Err(Error::InvalidModel {
+            field,
+            source,
+            expected,
+            found,
+            ..
+        }) => {
+            assert!(!expected.is_empty() && !found.is_empty());
+            let source = source.expect("a rejected file keeps the parser's error as source");
+            assert!(source.downcast_ref::<serde_json::Error>().is_some());
+            field
+        }
+        other => panic!("expected InvalidModel, got {other:?}"),
+    }
+}
+
+/// A saved file with its checksum removed: the form files had before checksums.
+fn without_checksum(mut file: Value) -> Value {
+    file.as_object_mut().unwrap().remove("checksum").unwrap();
+    file
+}
+
+#[test]
+fn the_reported_corrupt_row_pointers_are_rejected_not_a_panic() {
+    // 2 units, row_ptr [0, 5, 1], col_idx [0], values [0.9]: sliced out of range before.
+    let memoryless = ReservoirConfig {
+        spectral_radius: 0.0,
+        ..small_config(2, 1)
+    };
+    let mut file = to_value(&memoryless.build(&mut seeded_rng(0)).unwrap());
+    file["weights"] =
+        json!({"rows": 2, "cols": 2, "row_ptr": [0, 5, 1], "col_idx": [0], "values": [0.9]});
+    assert_eq!(
+        rejected_field(load::<Reservoir>(&file)),
+        "weights.row_ptr[1]"
+    );
+    assert!(Csr::new(2, 2, vec![0, 5, 1], vec![0], vec![0.9]).is_err());
+}
+
+#[test]
+fn every_broken_csr_invariant_is_named() {
+    let reservoir = small_reservoir();
+    let w = reservoir.weights();
+    let nnz = w.nnz();
+    let arrays = || {
+        (
+            w.row_ptr().to_vec(),
+            w.col_idx().to_vec(),
+            w.values().to_vec(),
+        )
+    };
+    let field = |(row_ptr, col_idx, values): (Vec<usize>, Vec<u32>, Vec<f64>)| match Csr::new(
+        40, 40, row_ptr, col_idx, values,
+    ) {
+        Err(Error::InvalidModel { field, .. }) => field,
+        other => panic!("expected InvalidModel, got {other:?}"),
+    };
+    let (mut p, c, v) = arrays();
+    p[0] = 1;
+    assert_eq!(field((p, c, v)), "row_ptr[0]");
+    let (mut p, c, v) = arrays();
+    p[40] = nnz - 1;
+    assert_eq!(field((p, c, v)), "row_ptr[40]");
+    let (mut p, c, v) = arrays();
+    p[20] = nnz + 7; // beyond nnz in the middle: sliced out of range before
+    assert_eq!(field((p, c, v)), "row_ptr[20]");
+    let (mut p, c, v) = arrays();
+    p[20] = 0; // decreasing
+    assert_eq!(field((p, c, v)), "row_ptr[20]");
+    let (p, mut c, v) = arrays();
+    c[0] = 40;
+    assert_eq!(field((p, c, v)), "col_idx (row 0)");
+    let (p, mut c, v) = arrays();
+    c[1] = c[0]; // row 0 has several entries (density 0.1 of 40 columns, seed 3)
+    assert_eq!(field((p, c, v)), "col_idx (row 0)");
+    let (p, c, mut v) = arrays();
+    v.pop();
+    assert_eq!(field((p, c, v)), "col_idx");
+    let (p, c, mut v) = arrays();
+    v[3] = f64::NAN;
+    assert_eq!(field((p, c, v)), "values[3]");
+    let (mut p, c, v) = arrays();
+    p.pop();
+    assert_eq!(field((p, c, v)), "row_ptr");
+    // The same edits in a file are rejected as the reservoir's weights.
+    let file = to_value(&reservoir);
+    for (k, bad) in [(20, nnz + 7), (20, 0)] {
+        let mut broken = file.clone();
+        broken["weights"]["row_ptr"][k] = json!(bad);
+        assert_eq!(
+            rejected_field(load::<Reservoir>(&broken)),
+            "weights.row_ptr[20]"
+        );
+    }
+}
+
+#[test]
+fn declared_dimensions_that_wrap_are_rejected() {
+    let file = to_value(&small_reservoir());
+    let mut wraps = file.clone();
+    wraps["weights"]["rows"] = json!(usize::MAX);
+    wraps["weights"]["cols"] = json!(usize::MAX);
+    assert_eq!(
+        rejected_field(load::<Reservoir>(&wraps)),
+        "weights.rows, weights.cols"
+    );
+    for units in [4_000_000_000u64, 1 << 32, 1 << 63, u64::MAX] {
+        let mut huge = file.clone();
+        huge["config"]["units"] = json!(units);
+        let field = rejected_field(load::<Reservoir>(&huge));
+        assert!(
+            field.starts_with("config.") || field.starts_with("weights."),
+            "{field}"
+        );
+    }
+    let mut inputs = file.clone();
+    inputs["config"]["inputs"] = json!(1u64 << 62);
+    assert!(matches!(
+        load::<Reservoir>(&inputs),
+        Err(Error::InvalidModel { .. })
+    ));
+    // n_features · n_outputs = 2⁶³ · 2 wraps to 0 = the weights' length.
+    let readout = json!({"n_features": 1u64 << 63, "weights": [], "intercept": [0.0, 0.0]});
+    assert_eq!(rejected_field(load::<Readout>(&readout)), "readout weights");
+}
+
+#[test]
+fn array_lengths_must_match_the_declared_shapes() {
+    let file = to_value(&small_reservoir());
+    for field in ["input_weights", "bias"] {
+        let mut short = file.clone();
+        short[field].as_array_mut().unwrap().pop();
+        assert_eq!(rejected_field(load::<Reservoir>(&short)), field);
+    }
+    let mut values = file.clone();
+    values["weights"]["values"].as_array_mut().unwrap().pop();
+    assert_eq!(
+        rejected_field(load::<Reservoir>(&values)),
+        "weights.col_idx"
+    );
+    let readout = json!({"n_features": 3, "weights": [1.0, 2.0], "intercept": [0.5]});
+    assert_eq!(rejected_field(load::<Readout>(&readout)), "weights");
+}
+
+#[test]
+fn non_finite_and_f32_overflowing_values_are_rejected() {
+    let file = to_value(&small_reservoir());
+    // 1e39 is finite in f64 and infinite as f32: the product would give NaN states.
+    let mut big = without_checksum(file.clone());
+    big["weights"]["values"][0] = json!(1e39);
+    assert_eq!(rejected_field(load::<Reservoir>(&big)), "weights.values[0]");
+    let mut null_bias = file.clone();
+    null_bias["bias"][0] = Value::Null;
+    assert_eq!(rejected_field(load::<Reservoir>(&null_bias)), "file");
+    let overflow = r#"{"n_features":1,"weights":[1e400],"intercept":[0.0]}"#;
+    assert_eq!(
+        rejected_field(io::from_json_str::<Readout>(overflow)),
+        "file"
+    );
+}
+
+#[test]
+fn a_scaled_w_is_caught_by_the_checksum_and_by_the_recomputed_radius() {
+    let reservoir = small_reservoir();
+    let file = to_value(&reservoir);
+    let scale = |mut f: Value| {
+        for v in f["weights"]["values"].as_array_mut().unwrap() {
+            *v = json!(v.as_f64().unwrap() * 3.0);
+        }
+        f
+    };
+    assert_eq!(
+        rejected_field(load::<Reservoir>(&scale(file.clone()))),
+        "checksum"
+    );
+    // Without a checksum, ρ(W) is recomputed: 2.7, not the stored 0.9.
+    assert_eq!(
+        rejected_field(load::<Reservoir>(&scale(without_checksum(file.clone())))),
+        "spectral_radius"
+    );
+    // The unedited file without checksum still loads, to the same model.
+    let old: Reservoir = load(&without_checksum(file)).unwrap();
+    assert_eq!(old.weights(), reservoir.weights());
+    assert_eq!(old.spectral_radius(), reservoir.spectral_radius());
+}
+
+#[test]
+fn an_edited_effective_radius_is_never_returned() {
+    let reservoir = small_reservoir();
+    let truth = reservoir.effective_spectral_radius();
+    let mut file = to_value(&reservoir);
+    assert_eq!(file["effective_spectral_radius"], json!(truth));
+    file["effective_spectral_radius"] = json!(0.5);
+    assert_eq!(rejected_field(load::<Reservoir>(&file)), "checksum");
+    // A file without checksum: the stored value is discarded and recomputed.
+    let old: Reservoir = load(&without_checksum(file)).unwrap();
+    let fresh = small_reservoir();
+    assert!((old.effective_spectral_radius() - truth).abs() < 1e-9 * truth);
+    assert_eq!(
+        old.effective_spectral_radius(),
+        fresh.effective_spectral_radius()
+    );
+}
+
+#[test]
+fn an_edited_leak_rate_is_caught_by_the_checksum() {
+    let mut file = to_value(&small_reservoir());
+    file["config"]["leak_rate"] = json!(0.5);
+    assert_eq!(rejected_field(load::<Reservoir>(&file)), "checksum");
+    file["config"]["leak_rate"] = json!(0.0);
+    assert_eq!(rejected_field(load::<Reservoir>(&file)), "config.leak_rate");
+}
+
+#[test]
+fn builds_with_non_finite_draws_are_errors_so_nothing_unloadable_is_saved() {
+    for (field, config) in [
+        (
+            "bias",
+            ReservoirConfig {
+                bias: WeightDistribution::Normal {
+                    mean: 0.0,
+                    std_dev: f64::MAX,
+                },
+                ..small_config(30, 2)
+            },
+        ),
+        (
+            "input_weights",
+            ReservoirConfig {
+                input_weights: WeightDistribution::Uniform {
+                    low: -f64::MAX,
+                    high: f64::MAX,
+                },
+                ..small_config(30, 2)
+            },
+        ),
+        (
+            "weights",
+            ReservoirConfig {
+                weights: WeightDistribution::Uniform {
+                    low: -f64::MAX,
+                    high: f64::MAX,
+                },
+                ..small_config(30, 2)
+            },
+        ),
+    ] {
+        match config.build(&mut seeded_rng(1)) {
+            Err(Error::InvalidParameter { name, .. }) => assert_eq!(name, field),
+            other => panic!("{field}: {other:?}"),
+        }
+    }
+    // Rescaled weights beyond f32 range: ρ = 1e300 on entries ±1.
+    let huge_radius = ReservoirConfig {
+        spectral_radius: 1e300,
+        ..small_config(30, 2)
+    };
+    assert!(matches!(
+        huge_radius.build(&mut seeded_rng(1)),
+        Err(Error::InvalidParameter {
+            name: "spectral_radius",
+            ..
+        })
+    ));
+}
+
+fn trained_agent() -> (TrainedAgent, CuedTMaze) {
+    let env = CuedTMaze::new(3);
+    let config = FittedQConfig {
+        reservoir: small_config(30, 4),
+        epsilon: EpsilonSchedule::constant(0.5).unwrap(),
+        horizon: 5,
+        retrain_every: 100,
+        window: 500,
+        ..FittedQConfig::paper()
+    };
+    let mut env_run = env.clone();
+    let mut agent = FittedQ::new(config, &env).unwrap();
+    agent.run(&mut env_run, 400, &mut ()).unwrap();
+    (agent.trained(), env)
+}
+
+fn round_trip<T>(model: &T) -> T
+where
+    T: serde::Serialize + serde::de::DeserializeOwned + PartialEq + std::fmt::Debug,
+{
+    let path = std::env::temp_dir().join(format!(
+        "resq-model-files-{}-{}.json",
+        std::process::id(),
+        std::any::type_name::<T>().rsplit("::").next().unwrap()
+    ));
+    io::save_json(model, &path).unwrap();
+    let loaded: T = io::load_json(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    assert_eq!(&loaded, model);
+    loaded
+}
+
+#[test]
+fn every_model_type_round_trips_through_a_file() {
+    let configs = [
+        small_config(40, 3),
+        ReservoirConfig {
+            activation: Activation::Identity,
+            spectral_radius: 0.5,
+            ..small_config(20, 1)
+        },
+        ReservoirConfig {
+            storage: WeightStorage::Dense,
+            weights: WeightDistribution::paper_bias(),
+            leak_rate: 1.0,
+            ..small_config(70, 2)
+        },
+        ReservoirConfig {
+            spectral_radius: 0.0,
+            activation: Activation::TanhExact,
+            ..small_config(10, 2)
+        },
+        ReservoirConfig {
+            spectral: SpectralMethod::Iterative {
+                tolerance: 1e-10,
+                max_restarts: 100,
+            },
+            ..small_config(120, 2)
+        },
+    ];
+    for config in &configs {
+        let reservoir = config.build(&mut seeded_rng(8)).unwrap();
+        let _ = reservoir.effective_spectral_radius(); // stored once computed
+        let path = std::env::temp_dir().join(format!("resq-mf-{}.json", std::process::id()));
+        io::save_json(&reservoir, &path).unwrap();
+        let loaded: Reservoir = io::load_json(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(loaded.weights(), reservoir.weights());
+        assert_eq!(loaded.input_weights(), reservoir.input_weights());
+        assert_eq!(loaded.bias(), reservoir.bias());
+        assert_eq!(loaded.config(), reservoir.config());
+        assert_eq!(
+            loaded.effective_spectral_radius(),
+            reservoir.effective_spectral_radius()
+        );
+        let inputs: Vec<f64> = (0..config.inputs * 25)
+            .map(|k| (k as f64 * 0.37).sin())
+            .collect();
+        assert_eq!(
+            loaded.run(&inputs).unwrap(),
+            reservoir.run(&inputs).unwrap()
+        );
+        round_trip(config);
+    }
+    round_trip(&Readout::new(vec![1.0, -2.5, 1e-300, 3.0], vec![0.25, -1.0]).unwrap());
+    round_trip(&Ridge::default());
+    round_trip(&EpsilonSchedule::paper());
+    round_trip(&FittedQConfig::paper());
+
+    let (trained, env) = trained_agent();
+    let path = std::env::temp_dir().join(format!("resq-mf-agent-{}.json", std::process::id()));
+    io::save_json(&trained, &path).unwrap();
+    let loaded: TrainedAgent = io::load_json(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    assert_eq!(loaded.readout(), trained.readout());
+    assert_eq!(loaded.config(), trained.config());
+    let evaluate = |agent: &TrainedAgent| {
+        agent
+            .policy()
+            .evaluate(&mut env.clone(), 5, &mut seeded_rng(2))
+            .unwrap()
+    };
+    assert_eq!(evaluate(&loaded), evaluate(&trained));
+}
+
+#[test]
+fn load_errors_are_typed_with_the_parser_error_as_source() {
+    assert_eq!(
+        rejected_field(io::from_json_str::<Reservoir>("{\"config\": 3")),
+        "file"
+    );
+    assert_eq!(
+        rejected_field(io::from_reader::<Readout, _>(&b"[]"[..])),
+        "file"
+    );
+    match io::load_json::<Reservoir>("/nonexistent/dir/reservoir.json") {
+        Err(Error::Io { path, source }) => {
+            assert!(path.contains("reservoir.json"));
+            assert_eq!(source.kind(), std::io::ErrorKind::NotFound);
+        }
+        other => panic!("{other:?}"),
+    }
+    // A rejected part inside a trained agent names the part.
+    let (trained, _) = trained_agent();
+    let mut file = to_value(&trained);
+    file["readout"]["intercept"] = json!([0.0, 0.0]);
+    match load::<TrainedAgent>(&file) {
+        Err(Error::InvalidModel { what, field, .. }) => {
+            assert_eq!((what, field.as_str()), ("readout", "weights"))
+        }
+        other => panic!("{other:?}"),
+    }
+    let mut mismatched = to_value(&trained);
+    mismatched["readout"] = to_value(&Readout::zeros(7, 1));
+    match load::<TrainedAgent>(&mismatched) {
+        Err(Error::InvalidModel { what, field, .. }) => {
+            assert_eq!((what, field.as_str()), ("trained agent", "readout"))
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+fn too_large<T: std::fmt::Debug>(result: resq::Result<T>) -> u128 {
+    match result {
+        Err(Error::TooLarge {
+            requested_bytes, ..
+        }) => requested_bytes,
+        other => panic!("expected TooLarge, got {other:?}"),
+    }
+}
+
+#[test]
+fn reservoir_sizes_that_cannot_be_allocated_are_errors() {
+    // Each asks for petabytes or more, or wraps: beyond any machine's memory.
+    for units in [
+        1_000_000_000usize,
+        4_000_000_000,
+        1 << 32,
+        (1 << 32) + 1,
+        1 << 63,
+    ] {
+        let bytes = too_large(small_config(units, 10).build(&mut seeded_rng(0)));
+        assert!(bytes >= 1 << 50, "units {units}: {bytes} bytes");
+    }
+    let bytes = too_large(small_config(400, 1_000_000_000_000).build(&mut seeded_rng(0)));
+    assert!(bytes >= 400 * 1_000_000_000_000 * 8);
+    assert!(matches!(
+        small_config(1 << 40, 1 << 40).validate(),
+        Err(Error::TooLarge { .. })
+    ));
+    // A config file with 4·10⁹ units loads (configs are plain data) and fails to build.
+    let mut file = to_value(&ReservoirConfig::paper());
+    file["units"] = json!(4_000_000_000u64);
+    let config: ReservoirConfig = load(&file).unwrap();
+    too_large(config.build(&mut seeded_rng(0)));
+}
+
+#[test]
+fn accumulators_agents_and_evaluations_too_large_to_allocate_are_errors() {
+    let bytes = too_large(NormalEquations::new(10_000_000, 1));
+    assert_eq!(bytes, 16 * (10_000_001u128 * 10_000_001 + 10_000_001));
+    too_large(NormalEquations::new(usize::MAX, 1));
+    too_large(NormalEquations::new(1, usize::MAX));
+    let config = FittedQConfig {
+        reservoir: ReservoirConfig {
+            density: 1e-6,
+            ..small_config(10_000_000, 4)
+        },
+        ..FittedQConfig::paper()
+    };
+    too_large(FittedQ::new(config, &CuedTMaze::new(3)));
+    let (trained, env) = trained_agent();
+    too_large(
+        trained
+            .policy()
+            .evaluate(&mut env.clone(), usize::MAX / 2, &mut seeded_rng(0)),
+    );
+}
+
+/// Sizes measured to abort before, which fit in no 24 GiB machine but might in a bigger
+/// one (so not in CI): `cargo test --test model_files -- --ignored beyond_24_gib`.
+#[test]
+#[ignore = "sizes relative to a 24 GiB machine; run by hand"]
+fn sizes_beyond_a_24_gib_machine_are_errors() {
+    too_large(NormalEquations::new(100_000, 1));
+    let config = FittedQConfig {
+        reservoir: small_config(40_000, 4),
+        ..FittedQConfig::paper()
+    };
+    too_large(FittedQ::new(config, &CuedTMaze::new(3)));
+    let (trained, env) = trained_agent();
+    too_large(
+        trained
+            .policy()
+            .evaluate(&mut env.clone(), 1_000_000_000_000, &mut seeded_rng(0)),
+    );
+}
+
+/// A 10⁵-unit paper reservoir needs ≈ 25 GB, about a 24 GiB machine's memory: whether
+/// the system grants it depends on the machine, so this runs only under an address-space
+/// limit that it exceeds: `ulimit -v 8000000` (8 GB) and `RESQ_UNDER_ULIMIT=1`, then
+/// `cargo test --test model_files -- --ignored under_a_memory_limit`.
+#[test]
+#[ignore = "needs `ulimit -v 8000000` and RESQ_UNDER_ULIMIT=1"]
+fn a_paper_reservoir_of_1e5_units_under_a_memory_limit_is_an_error() {
+    assert!(
+        std::env::var_os("RESQ_UNDER_ULIMIT").is_some(),
+        "set `ulimit -v 8000000` and RESQ_UNDER_ULIMIT=1: without a limit this would try to allocate 25 GB"
+    );
+    too_large(small_config(100_000, 10).build(&mut seeded_rng(0)));
+}
