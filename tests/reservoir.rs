@@ -287,8 +287,8 @@ fn iterative_radius_within_1_percent_at_n_10000_against_a_second_estimate() {
     let w = r.weights();
     // Independent of Arnoldi: the growth rate of ‖W^k v‖ over k ∈ [200, 500] (the window
     // cancels the start vector's weight; a complex leading pair only makes it oscillate).
-    let mut v = vec![1.0 / (w.rows as f64).sqrt(); w.rows];
-    let mut y = vec![0.0; w.rows];
+    let mut v = vec![1.0 / (w.rows() as f64).sqrt(); w.rows()];
+    let mut y = vec![0.0; w.rows()];
     let mut log_growth = 0.0;
     for k in 0..500 {
         w.mul_vec(&v, &mut y);

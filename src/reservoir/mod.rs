@@ -201,8 +201,10 @@ impl ReservoirConfig {
         self.spectral.validate()
     }
 
-    /// Validates, draws W, W_in and b from independent sub-streams of `rng` (see
-    /// [`SubStreams`]), rescales W to the target spectral radius and lays it out.
+    /// Validates, draws W, W_in and b from independent sub-streams of `rng` (one key drawn
+    /// from it, one ChaCha8 stream per weight group: changing one group's distribution
+    /// leaves the others' draws unchanged), rescales W to the target spectral radius and
+    /// lays it out.
     ///
     /// Same seed, same reservoir, bit for bit. Cost: O(nnz(W) + n · inputs) draws plus one
     /// spectral radius run for ρ(W) (the leaky map's radius is computed lazily, see
@@ -214,7 +216,12 @@ impl ReservoirConfig {
     /// Validation errors; [`Error::NoConvergence`] if the iterative spectral radius does not
     /// converge; [`Error::InvalidParameter`] (`spectral_radius`) if the drawn W has
     /// spectral radius 0 (e.g. too few non-zeros) and cannot be rescaled — never a silent
-    /// redraw.
+    /// redraw — or its rescaled weights leave f32 range (the product's);
+    /// [`Error::InvalidParameter`] naming `weights`, `input_weights` or `bias` if a drawn
+    /// value is not finite (e.g. `Normal { std_dev: f64::MAX }`); [`Error::TooLarge`] if
+    /// the build's memory (≈ 24 bytes per expected non-zero of W, 16 per entry of W_in,
+    /// 4n² more for dense storage) cannot be allocated — asked for up front, before any
+    /// weight is drawn.
     ///
     /// ```
     /// use resq::{ReservoirConfig, seeded_rng};

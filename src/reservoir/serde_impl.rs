@@ -248,7 +248,8 @@ fn check_measured_radius(config: &ReservoirConfig, w: &Csr, rho: f64) -> Result<
     }
     let measured = super::measure_radius(w, 0.0, config.spectral)
         .map_err(|e| part_error("spectral_radius", e))?;
-    if !((measured - rho).abs() <= RADIUS_TOLERANCE * measured.max(rho)) {
+    let close = (measured - rho).abs() <= RADIUS_TOLERANCE * measured.max(rho);
+    if !close {
         return Err(invalid_model(
             WHAT,
             "spectral_radius",
@@ -272,7 +273,7 @@ fn check_radii(config: &ReservoirConfig, w: &Csr, rho: f64, effective: Option<f6
                 format!("{} non-zeros and ρ = {rho}", w.nnz()),
             ));
         }
-    } else if !((rho - target).abs() <= RADIUS_TOLERANCE * target) {
+    } else if (rho - target).abs().is_nan() || (rho - target).abs() > RADIUS_TOLERANCE * target {
         return Err(invalid_model(
             WHAT,
             "spectral_radius",
