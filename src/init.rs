@@ -532,7 +532,7 @@ impl Csr {
                 return fail(
                     &format!("col_idx (row {r})"),
                     format!("< cols = {}", self.cols),
-                    c.to_string(),
+                    format!("{c}, out of bounds"),
                 );
             }
             if let Some(w) = cols.windows(2).find(|w| w[0] >= w[1]) {

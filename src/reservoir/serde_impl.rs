@@ -100,7 +100,7 @@ fn validated(d: ReservoirData) -> Result<Reservoir> {
             return Err(invalid_model(
                 WHAT,
                 "weights.rows, weights.cols",
-                format!("{n} × {n} (config.units)"),
+                format!("shape {n} × {n} (config.units)"),
                 format!("{rows} × {cols}"),
             ));
         }
@@ -117,6 +117,12 @@ fn validated(d: ReservoirData) -> Result<Reservoir> {
         check_array("input_weights", n * m, &d.input_weights)?;
         check_array("bias", n, &d.bias)?;
         crate::memory::check_obtainable("reservoir", kernel_bytes(&d.config, &w))?;
+        check_radii(
+            &d.config,
+            &w,
+            d.spectral_radius,
+            d.effective_spectral_radius,
+        )?;
         let mut effective = d.effective_spectral_radius;
         match d.checksum {
             Some(stored) => {
@@ -142,7 +148,6 @@ fn validated(d: ReservoirData) -> Result<Reservoir> {
                 effective = None;
             }
         }
-        check_radii(&d.config, &w, d.spectral_radius, effective)?;
         Ok(Reservoir::assemble(
             d.config,
             w,
@@ -277,7 +282,7 @@ fn check_radii(config: &ReservoirConfig, w: &Csr, rho: f64, effective: Option<f6
         return Err(invalid_model(
             WHAT,
             "spectral_radius",
-            format!("config.spectral_radius = {target}"),
+            format!("the config's spectral radius, {target}"),
             rho.to_string(),
         ));
     }
@@ -290,7 +295,7 @@ fn check_radii(config: &ReservoirConfig, w: &Csr, rho: f64, effective: Option<f6
         return Err(invalid_model(
             WHAT,
             "effective_spectral_radius",
-            format!("in [0, 1 − α + αρ = {bound}]"),
+            format!("an effective spectral radius in [0, 1 − α + αρ = {bound}]"),
             effective.to_string(),
         ));
     }
