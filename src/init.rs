@@ -1,5 +1,5 @@
 //! Weight initializers: the distributions a reservoir's weights are drawn from, sparse
-//! random patterns, and the independent random sub-streams a build draws from.
+//! random patterns and the CSR matrix that holds them.
 //!
 //! Everything here is deterministic given the generator: the same seed gives the same
 //! weights, bit for bit, on every platform (all draws go through [`rand_chacha`]'s

@@ -292,13 +292,14 @@ pub(super) fn check_env_fits<E: Environment + ?Sized>(
     )
 }
 
-/// A trained agent: what is needed to act greedily, and to save and load.
+/// A trained agent: what is needed to act greedily, and to save and load
+/// ([`resq::io`](crate::io); loading validates each part and that they fit together).
 ///
 /// ```
 /// # let (agent, mut env) = resq::fitted_q::doc_agent();
 /// let trained = agent.trained();
-/// let json = serde_json::to_string(&trained).unwrap();
-/// let loaded: resq::TrainedAgent = serde_json::from_str(&json).unwrap();
+/// let json = resq::io::to_json_string(&trained).unwrap();
+/// let loaded: resq::TrainedAgent = resq::io::from_json_str(&json).unwrap();
 /// let a = trained.policy().evaluate(&mut env, 3, &mut resq::seeded_rng(9)).unwrap();
 /// let b = loaded.policy().evaluate(&mut env, 3, &mut resq::seeded_rng(9)).unwrap();
 /// assert_eq!(a, b);

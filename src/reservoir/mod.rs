@@ -461,6 +461,19 @@ fn effective_radius(w: &Csr, rho: f64, alpha: f64, method: SpectralMethod) -> Re
 /// Built by [`ReservoirConfig::build`] (so its config is valid) or deserialized (which
 /// validates). Immutable: states live in [`State`]s, so one reservoir can drive many runs.
 ///
+/// **Files** (feature `serde`; [`resq::io`](crate::io) loads and saves them with typed
+/// errors). A file holds the config, W (CSR), W_in, b, ρ(W), the effective radius once
+/// computed, and a checksum: the FNV-1a hash of the shape, α, the activation, the radii
+/// and the bits of W, W_in and b. Loading checks the structure (CSR invariants, lengths
+/// against the config, finite values, W within f32 range, the memory the layout needs)
+/// and then recomputes the checksum in O(nnz + n · inputs), so a file whose W was scaled
+/// or whose radii were edited is rejected instead of reporting a ρ that W does not have.
+/// A file without checksum (written before it existed) loads too: its ρ(W) is recomputed
+/// by the config's [`SpectralMethod`] (the cost of a build's) and compared, and its stored
+/// effective radius is discarded and recomputed on first use. The checksum is over the
+/// parsed values, so text must be parsed exactly (serde_json's `float_roundtrip`, which
+/// resq enables).
+///
 /// ```
 /// use resq::{ReservoirConfig, seeded_rng};
 /// let r = ReservoirConfig { units: 20, inputs: 1, ..ReservoirConfig::paper() }.build(&mut seeded_rng(0))?;
