@@ -450,13 +450,18 @@ impl Csr {
 
     /// The matrix as a dense row-major `rows × cols` vector. O(rows·cols).
     ///
+    /// # Panics
+    /// If `rows × cols` overflows `usize` (the allocation itself aborts, as any `Vec`'s,
+    /// if the memory is not there).
+    ///
     /// ```
     /// let m = resq::init::Csr::new(1, 2, vec![0, 1], vec![1], vec![5.0])?;
     /// assert_eq!(m.to_dense(), vec![0.0, 5.0]);
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn to_dense(&self) -> Vec<f64> {
-        let mut dense = vec![0.0; self.rows * self.cols];
+        let len = self.rows.checked_mul(self.cols);
+        let mut dense = vec![0.0; len.expect("Csr::to_dense: rows × cols overflows usize")];
         for r in 0..self.rows {
             for k in self.row_ptr[r]..self.row_ptr[r + 1] {
                 dense[r * self.cols + self.col_idx[k] as usize] = self.values[k];
