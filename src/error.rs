@@ -173,6 +173,7 @@ pub(crate) fn invalid_model(
 
 /// What a validation error says about a model's value, as the (field, expected, found)
 /// of an [`Error::InvalidModel`].
+#[cfg(feature = "serde")]
 pub(crate) fn describe(e: &Error) -> (String, String, String) {
     match e {
         Error::InvalidModel {
@@ -214,6 +215,7 @@ pub(crate) fn describe(e: &Error) -> (String, String, String) {
 
 /// A part's validation error `e` as the model's [`Error::InvalidModel`]: its field
 /// prefixed with `part.`, `e` kept as source.
+#[cfg(feature = "serde")]
 pub(crate) fn in_part(what: &'static str, part: &str, e: Error) -> Error {
     let (field, expected, found) = describe(&e);
     Error::InvalidModel {
