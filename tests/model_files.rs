@@ -472,6 +472,13 @@ fn reservoir_sizes_that_cannot_be_allocated_are_errors() {
         small_config(1 << 40, 1 << 40).validate(),
         Err(Error::TooLarge { .. })
     ));
+    assert!(matches!(
+        Csr::zeros(usize::MAX, 1),
+        Err(Error::TooLarge {
+            what: "row pointers",
+            ..
+        })
+    ));
     // A config file with 4·10⁹ units loads (configs are plain data) and fails to build.
     let mut file = to_value(&ReservoirConfig::paper());
     file["units"] = json!(4_000_000_000u64);
