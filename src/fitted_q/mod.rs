@@ -100,8 +100,11 @@ impl FittedQ {
     ///
     /// # Errors
     ///
-    /// Validation errors of `config`; [`Error::DimensionMismatch`](crate::Error::DimensionMismatch)
-    /// if the encoding's number of actions differs from the environment's;
+    /// Validation errors of `config`; [`Error::TooLarge`](crate::Error::TooLarge) if the
+    /// reservoir and the accumulator's 16(n+1)² bytes cannot be allocated (asked for up
+    /// front, before anything is built);
+    /// [`Error::DimensionMismatch`](crate::Error::DimensionMismatch) if the encoding's
+    /// number of actions differs from the environment's;
     /// [`Error::InvalidParameter`](crate::Error::InvalidParameter) (`inputs`) if the
     /// observation dimension plus the action width overflows.
     ///
@@ -130,6 +133,17 @@ impl FittedQ {
                 expected: "a sum that fits in usize",
             })?;
         config.validate()?;
+        // The reservoir and the accumulator (16 bytes per sum of the (n+1)² Gram matrix),
+        // asked for together before either is built.
+        let m = config.reservoir.units as u128 + 1;
+        let accumulator = crate::memory::bytes_of::<[f64; 2]>(m.saturating_mul(m + 1));
+        crate::memory::check_obtainable(
+            "FittedQ reservoir and accumulator",
+            config
+                .reservoir
+                .estimated_bytes()
+                .saturating_add(accumulator),
+        )?;
         let reservoir = config
             .reservoir
             .build(&mut stream(config.seed, RESERVOIR_STREAM))?;

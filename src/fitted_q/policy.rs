@@ -223,7 +223,10 @@ impl<'a> Policy<'a> {
         episodes: usize,
         rng: &mut dyn Rng,
     ) -> Result<Evaluation> {
-        let mut reports = Vec::with_capacity(episodes);
+        let mut reports = crate::memory::try_with_capacity::<EpisodeReport>(
+            "evaluation reports",
+            episodes as u128,
+        )?;
         for i in 0..episodes {
             let mut report = self.episode(env, rng, None)?;
             report.episode = i as u64;
@@ -289,13 +292,14 @@ pub(super) fn check_env_fits<E: Environment + ?Sized>(
     )
 }
 
-/// A trained agent: what is needed to act greedily, and to save and load.
+/// A trained agent: what is needed to act greedily, and to save and load
+/// ([`resq::io`](crate::io); loading validates each part and that they fit together).
 ///
 /// ```
 /// # let (agent, mut env) = resq_doc_support::doc_agent();
 /// let trained = agent.trained();
-/// let json = serde_json::to_string(&trained).unwrap();
-/// let loaded: resq::TrainedAgent = serde_json::from_str(&json).unwrap();
+/// let json = resq::io::to_json_string(&trained).unwrap();
+/// let loaded: resq::TrainedAgent = resq::io::from_json_str(&json).unwrap();
 /// let a = trained.policy().evaluate(&mut env, 3, &mut resq::seeded_rng(9)).unwrap();
 /// let b = loaded.policy().evaluate(&mut env, 3, &mut resq::seeded_rng(9)).unwrap();
 /// assert_eq!(a, b);
@@ -322,6 +326,7 @@ impl TryFrom<TrainedAgentData> for TrainedAgent {
     type Error = Error;
     fn try_from(d: TrainedAgentData) -> Result<Self> {
         TrainedAgent::new(d.config, d.reservoir, d.readout)
+            .map_err(|e| crate::io::rejected("trained agent", e))
     }
 }
 
@@ -343,21 +348,27 @@ impl TrainedAgent {
     pub fn new(config: FittedQConfig, reservoir: Reservoir, readout: Readout) -> Result<Self> {
         config.validate()?;
         if reservoir.config() != &config.reservoir {
-            return Err(Error::InvalidModel {
-                what: "trained agent",
-                reason: "the reservoir was not built from config.reservoir".into(),
-            });
+            return Err(crate::error::invalid_model(
+                "trained agent",
+                "reservoir.config",
+                "equal to config.reservoir",
+                "a different reservoir config",
+            ));
         }
         if readout.n_features() != reservoir.units() || readout.n_outputs() != 1 {
-            return Err(Error::InvalidModel {
-                what: "trained agent",
-                reason: format!(
-                    "readout maps {} features to {} outputs; the critic needs {} → 1",
-                    readout.n_features(),
-                    readout.n_outputs(),
+            return Err(crate::error::invalid_model(
+                "trained agent",
+                "readout",
+                format!(
+                    "{} features → 1 output (the reservoir's units)",
                     reservoir.units()
                 ),
-            });
+                format!(
+                    "{} features → {} outputs",
+                    readout.n_features(),
+                    readout.n_outputs()
+                ),
+            ));
         }
         Ok(TrainedAgent {
             config,

@@ -189,7 +189,9 @@ impl TryFrom<RidgeMirror> for Ridge {
             solver: m.solver,
             non_exhaustive: crate::NonExhaustive::default(),
         };
-        ridge.validate()?;
+        ridge
+            .validate()
+            .map_err(|e| crate::io::rejected("ridge", e))?;
         Ok(ridge)
     }
 }

@@ -23,7 +23,7 @@ mod windows;
 pub use kernel::WeightLayout;
 
 use crate::error::{check_bounded, check_len};
-use crate::init::{Csr, Stream, SubStreams, WeightDistribution, random_sparse};
+use crate::init::{Csr, Stream, SubStreams, WeightDistribution, try_random_sparse};
 use crate::spectral::{self, SpectralMethod};
 use crate::{Error, Result};
 use kernel::{Kernel, SignedPattern, SignedSlices};
@@ -192,7 +192,9 @@ impl ReservoirConfig {
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad field (or
-    /// [`WeightDistribution::validate`]'s errors for a distribution).
+    /// [`WeightDistribution::validate`]'s errors for a distribution);
+    /// [`Error::TooLarge`] if a weight array's size overflows (`units` above 2³², or
+    /// `units × inputs` values beyond what one allocation may hold).
     ///
     /// ```
     /// use resq::{Error, ReservoirConfig};
@@ -213,6 +215,7 @@ impl ReservoirConfig {
         if self.inputs == 0 {
             return invalid("inputs", "0".into(), ">= 1");
         }
+        self.check_sizes()?;
         if !(self.leak_rate > 0.0 && self.leak_rate <= 1.0) {
             return invalid("leak_rate", self.leak_rate.to_string(), "in (0, 1]");
         }
@@ -235,8 +238,10 @@ impl ReservoirConfig {
         self.spectral.validate()
     }
 
-    /// Validates, draws W, W_in and b from independent sub-streams of `rng` (see
-    /// [`SubStreams`]), rescales W to the target spectral radius and lays it out.
+    /// Validates, draws W, W_in and b from independent sub-streams of `rng` (one key drawn
+    /// from it, one ChaCha8 stream per weight group: changing one group's distribution
+    /// leaves the others' draws unchanged), rescales W to the target spectral radius and
+    /// lays it out.
     ///
     /// Same seed, same reservoir, bit for bit. Cost: O(nnz(W) + n · inputs) draws plus one
     /// spectral radius run for ρ(W) (the leaky map's radius is computed lazily, see
@@ -247,7 +252,12 @@ impl ReservoirConfig {
     /// Validation errors; [`Error::NoConvergence`] if the iterative spectral radius does not
     /// converge; [`Error::InvalidParameter`] (`spectral_radius`) if the drawn W has
     /// spectral radius 0 (e.g. too few non-zeros) and cannot be rescaled — never a silent
-    /// redraw.
+    /// redraw — or its rescaled weights leave f32 range (the product's);
+    /// [`Error::InvalidParameter`] naming `weights`, `input_weights` or `bias` if a drawn
+    /// value is not finite (e.g. `Normal { std_dev: f64::MAX }`); [`Error::TooLarge`] if
+    /// the build's memory (≈ 24 bytes per expected non-zero of W, 16 per entry of W_in,
+    /// 4n² more for dense storage) cannot be allocated — asked for up front, before any
+    /// weight is drawn.
     ///
     /// ```
     /// use resq::{ReservoirConfig, seeded_rng};
@@ -259,22 +269,23 @@ impl ReservoirConfig {
     /// ```
     pub fn build<R: Rng + ?Sized>(&self, rng: &mut R) -> Result<Reservoir> {
         self.validate()?;
+        crate::memory::check_obtainable("reservoir", self.estimated_bytes())?;
         let streams = SubStreams::new(rng);
         let n = self.units;
         let (w, rho) = self.draw_recurrent(&streams)?;
-        let w_in = random_sparse(
+        let w_in = try_random_sparse(
             n,
             self.inputs,
             self.input_density,
             &self.input_weights,
             &mut streams.stream(Stream::Input),
             &mut streams.stream(Stream::InputValues),
-        )
+        )?
         .to_dense();
-        check_drawn("input_weights", &w_in)?;
+        drawn_finite("input_weights", &self.input_weights, &w_in)?;
         let mut bias_rng = streams.stream(Stream::Bias);
         let bias: Vec<f64> = (0..n).map(|_| self.bias.sample(&mut bias_rng)).collect();
-        check_drawn("bias", &bias)?;
+        drawn_finite("bias", &self.bias, &bias)?;
         let effective = known_effective_radius(&w, rho, self.leak_rate);
         Ok(Reservoir::assemble(
             self.clone(),
@@ -286,28 +297,58 @@ impl ReservoirConfig {
         ))
     }
 
+    /// Rejects sizes whose arrays could not even be indexed: W's columns are u32, and
+    /// W_in holds `units × inputs` f64 values in two layouts.
+    fn check_sizes(&self) -> Result<()> {
+        if self.units as u128 > 1 << 32 {
+            return Err(Error::TooLarge {
+                what: "recurrent weights (units > 2^32)",
+                requested_bytes: crate::memory::bytes_of::<f64>(crate::memory::product(
+                    self.units, self.units,
+                )),
+            });
+        }
+        let w_in = crate::memory::product(self.units, self.inputs);
+        crate::memory::checked_len::<[f64; 2]>("input weights", w_in)?;
+        Ok(())
+    }
+
+    /// The build's peak memory, approximately: W as CSR (12 bytes per expected
+    /// non-zero) and its product layout and spectral copy (≤ 12 more, or 4n² dense),
+    /// W_in in two f64 layouts, the bias and the row pointers.
+    pub(crate) fn estimated_bytes(&self) -> u128 {
+        use crate::memory::{bytes_of, product};
+        let n = self.units;
+        let nnz = if self.spectral_radius == 0.0 {
+            0
+        } else {
+            (product(n, n) as f64 * self.density * 1.05) as u128
+        };
+        let dense = match self.storage {
+            WeightStorage::Dense => bytes_of::<f32>(product(n, n)),
+            _ => 0,
+        };
+        bytes_of::<[u8; 24]>(nnz)
+            .saturating_add(dense)
+            .saturating_add(bytes_of::<[f64; 2]>(product(n, self.inputs)))
+            .saturating_add(bytes_of::<[f64; 2]>(n as u128 + 1))
+    }
+
     /// W rescaled to the target radius, and its measured radius.
     fn draw_recurrent(&self, streams: &SubStreams) -> Result<(Csr, f64)> {
         let n = self.units;
         if self.spectral_radius == 0.0 {
-            let empty = Csr {
-                rows: n,
-                cols: n,
-                row_ptr: vec![0; n + 1],
-                col_idx: vec![],
-                values: vec![],
-            };
-            return Ok((empty, 0.0));
+            return Ok((Csr::zeros(n, n)?, 0.0));
         }
-        let mut w = random_sparse(
+        let mut w = try_random_sparse(
             n,
             n,
             self.density,
             &self.weights,
             &mut streams.stream(Stream::Pattern),
             &mut streams.stream(Stream::Values),
-        );
-        check_drawn("weights", &w.values)?;
+        )?;
+        drawn_finite("weights", &self.weights, &w.values)?;
         // |W x| ≤ largest · (row length) · |x|: if that bound overflows, so would the
         // spectral run's products. Only the shape of W matters before the rescaling, so
         // such a W is first divided by its largest entry (other Ws are left untouched,
@@ -330,22 +371,35 @@ impl ReservoirConfig {
         }
         let scale = self.spectral_radius / rho0;
         w.values.iter_mut().for_each(|v| *v *= scale);
+        // The product runs in f32: a rescaled weight beyond its range would be infinite.
+        if let Some(v) = w.values.iter().find(|v| !fits_f32(**v)) {
+            return Err(Error::InvalidParameter {
+                name: "spectral_radius",
+                value: format!("{} (a rescaled weight is {v})", self.spectral_radius),
+                expected: "a radius whose rescaled weights stay within f32 range",
+            });
+        }
         Ok((w, rho0 * scale))
     }
 }
 
-/// [`Error::InvalidParameter`] naming the config field whose distribution drew a NaN or
-/// infinite value (e.g. `Normal { std_dev: f64::MAX }`): such a reservoir would give NaN
-/// states, and could not be saved and loaded back.
-fn check_drawn(role: &'static str, values: &[f64]) -> Result<()> {
-    match values.iter().position(|v| !v.is_finite()) {
+/// Whether `v` is finite and stays finite as an f32.
+pub(crate) fn fits_f32(v: f64) -> bool {
+    v.is_finite() && v.abs() <= f32::MAX as f64
+}
+
+/// A build whose drawn weights are not all finite is an error (such a reservoir could
+/// not be saved: JSON has no infinities).
+fn drawn_finite(
+    name: &'static str,
+    distribution: &WeightDistribution,
+    drawn: &[f64],
+) -> Result<()> {
+    match crate::simd::first_non_finite_f64(drawn) {
         None => Ok(()),
         Some(index) => Err(Error::InvalidParameter {
-            name: role,
-            value: format!(
-                "a distribution that drew {} at index {index}",
-                values[index]
-            ),
+            name,
+            value: format!("{distribution:?} (draw {index} is {})", drawn[index]),
             expected: "a distribution whose draws are finite",
         }),
     }
@@ -402,6 +456,19 @@ fn effective_radius(w: &Csr, rho: f64, alpha: f64, method: SpectralMethod) -> Re
 ///
 /// Built by [`ReservoirConfig::build`] (so its config is valid) or deserialized (which
 /// validates). Immutable: states live in [`State`]s, so one reservoir can drive many runs.
+///
+/// **Files** (feature `serde`; [`resq::io`](crate::io) loads and saves them with typed
+/// errors). A file holds the config, W (CSR), W_in, b, ρ(W), the effective radius once
+/// computed, and a checksum: the FNV-1a hash of the shape, α, the activation, the radii
+/// and the bits of W, W_in and b. Loading checks the structure (CSR invariants, lengths
+/// against the config, finite values, W within f32 range, the memory the layout needs)
+/// and then recomputes the checksum in O(nnz + n · inputs), so a file whose W was scaled
+/// or whose radii were edited is rejected instead of reporting a ρ that W does not have.
+/// A file without checksum (written before it existed) loads too: its ρ(W) is recomputed
+/// by the config's [`SpectralMethod`] (the cost of a build's) and compared, and its stored
+/// effective radius is discarded and recomputed on first use. The checksum is over the
+/// parsed values, so text must be parsed exactly (serde_json's `float_roundtrip`, which
+/// resq enables).
 ///
 /// ```
 /// use resq::{ReservoirConfig, seeded_rng};
