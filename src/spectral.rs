@@ -145,7 +145,7 @@ impl SpectralMethod {
 /// ```
 pub fn dense_radius(n: usize, a: &[f64], shift: f64) -> Result<f64> {
     // n² saturates: no slice has usize::MAX entries, so an overflowing n is a mismatch.
-    crate::error::check_len("matrix", n.checked_mul(n).unwrap_or(usize::MAX), a.len())?;
+    crate::error::check_len("matrix", n.saturating_mul(n), a.len())?;
     crate::error::check_finite("matrix", a)?;
     if n == 0 {
         return Ok(0.0);

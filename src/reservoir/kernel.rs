@@ -67,18 +67,19 @@ enum Product {
     /// Single magnitude, f32, AVX-512 permutes: 1.6 µs against 2.9 µs for `Signed` at the
     /// paper's n = 400 (same bits).
     SignedWindows { scale: f64, windows: SignedWindows },
-    /// Single magnitude, f64: the spectral run's f64 slices, from a per-thread f64 table.
+    /// Single magnitude, f64: the spectral run's f64 slices, from a per-thread f64 table
+    /// (1.0–1.6× the f32 step in the `precision` bench; the windows have no f64 form).
     SignedF64 { scale: f64, slices: SignedSlices },
     /// Single magnitude, f64, above 32 767 units (too many for u16 table indices): 4 bytes
     /// per non-zero, no table (also the spectral run's product there).
     SignedPatternF64(SignedPattern),
     /// General values, sparse: below the dense crossover.
     Sparse32(SparseRows<f32>),
-    /// General values, sparse, f64.
+    /// General values, sparse, f64: the f64 product below the dense crossover.
     Sparse64(SparseRows<f64>),
     /// Dense, f32: above the crossover density.
     Dense32(DenseRows<f32>),
-    /// Dense, f64.
+    /// Dense, f64: the f64 product above the crossover density.
     Dense64(DenseRows<f64>),
 }
 
