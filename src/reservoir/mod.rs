@@ -82,12 +82,14 @@ pub enum WeightStorage {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
 pub enum ProductPrecision {
-    /// An f32 copy of the state times W's values as f32 (exact for single-magnitude W, up
-    /// to the magnitude's own rounding), summed in f32: relative error ≈ 1e-7 per product,
-    /// half the memory traffic.
+    /// An f32 copy of the state times W's values as f32 (for single-magnitude W only the
+    /// signs are stored, the f64 magnitude multiplies the f32 sum), summed in f32: single
+    /// precision rounding in every product (states of a 120-unit reservoir end ≈ 5e-8 from
+    /// an all-f64 computation after 200 steps), half the memory traffic of f64.
     #[default]
     F32,
-    /// f64 state, f64 W, f64 sums: the product is as accurate as the rest of the step.
+    /// f64 state, f64 W, f64 sums: the product is as accurate as the rest of the step
+    /// (the same states to ≈ 3e-16). A step costs 1.0–1.6× the f32 one.
     F64,
 }
 
