@@ -60,8 +60,10 @@
 #![deny(missing_docs)]
 #![cfg_attr(docsrs, feature(doc_cfg))]
 
+pub mod datasets;
 mod env;
 mod error;
+pub mod esn;
 pub mod fitted_q;
 pub mod init;
 pub mod metrics;
@@ -72,6 +74,7 @@ pub mod spectral;
 
 pub use env::{ActionMask, Environment, Status, Step};
 pub use error::{Error, Result};
+pub use esn::{Esn, EsnConfig, EsnState, Sequence};
 pub use fitted_q::*;
 pub use init::WeightDistribution;
 pub use readout::{BatchSums, FitDiagnostics, NormalEquations, Readout, Ridge, Solver, SolverUsed};

@@ -1,4 +1,6 @@
-//! Error metrics for predictions against targets: MSE, NRMSE and R².
+//! Error metrics for predictions against targets: MSE, RMSE, MAE, NRMSE (with a choice of
+//! [`Normalization`]), R², NRMSE at a forecast horizon and the valid prediction time of a
+//! chaotic forecast.
 //!
 //! All take equal-length, non-empty, finite slices and compute in one or two O(T) passes.
 //!
@@ -110,6 +112,256 @@ pub fn r2(predictions: &[f64], targets: &[f64]) -> Result<f64> {
     Ok(1.0 - res / tot)
 }
 
+/// Root mean squared error `√MSE`.
+///
+/// # Errors
+/// As [`mse`].
+///
+/// ```
+/// assert_eq!(resq::metrics::rmse(&[3.0, 0.0], &[0.0, 4.0])?, 12.5f64.sqrt());
+/// # Ok::<(), resq::Error>(())
+/// ```
+pub fn rmse(predictions: &[f64], targets: &[f64]) -> Result<f64> {
+    mse(predictions, targets).map(f64::sqrt)
+}
+
+/// Mean absolute error `Σ |p_t − y_t| / T`.
+///
+/// # Errors
+/// As [`mse`].
+///
+/// ```
+/// assert_eq!(resq::metrics::mae(&[1.0, -1.0], &[0.0, 1.0])?, 1.5);
+/// # Ok::<(), resq::Error>(())
+/// ```
+pub fn mae(predictions: &[f64], targets: &[f64]) -> Result<f64> {
+    check(predictions, targets)?;
+    let sum: f64 = predictions
+        .iter()
+        .zip(targets)
+        .map(|(p, t)| (p - t).abs())
+        .sum();
+    Ok(sum / targets.len() as f64)
+}
+
+/// What an RMSE is divided by in [`nrmse_with`].
+///
+/// The default is [`Std`](Self::Std), the population standard deviation of the targets:
+/// it makes the score scale-free and gives the mean predictor exactly 1, which is what
+/// Jaeger's NRMSE and ReservoirPy's `nrmse` (its default, `"var"` under a square root)
+/// report, so results compare across papers.
+///
+/// ```
+/// use resq::metrics::Normalization;
+/// assert_eq!(Normalization::default(), Normalization::Std);
+/// assert_eq!(Normalization::Range.scale(&[1.0, 3.0, 2.0])?, 2.0);
+/// # Ok::<(), resq::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Normalization {
+    /// Population standard deviation σ of the targets (divisor T).
+    #[default]
+    Std,
+    /// Population variance σ² (the "NMSE-style" scale some papers use under the root).
+    Variance,
+    /// max − min of the targets.
+    Range,
+    /// |mean| of the targets.
+    Mean,
+}
+
+impl Normalization {
+    /// The scale of `targets` under this normalization. O(T).
+    ///
+    /// # Errors
+    /// [`Error::NotEnoughSamples`] if empty, [`Error::NotFinite`] for NaN/∞,
+    /// [`Error::InvalidParameter`] (`targets`) if the scale is 0.
+    ///
+    /// ```
+    /// use resq::metrics::Normalization;
+    /// assert_eq!(Normalization::Std.scale(&[1.0, 3.0])?, 1.0);
+    /// assert_eq!(Normalization::Mean.scale(&[-1.0, -3.0])?, 2.0);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn scale(self, targets: &[f64]) -> Result<f64> {
+        check(targets, targets)?;
+        let t = targets.len() as f64;
+        let mean = targets.iter().sum::<f64>() / t;
+        let variance = || targets.iter().map(|y| (y - mean) * (y - mean)).sum::<f64>() / t;
+        let scale = match self {
+            Normalization::Std => variance().sqrt(),
+            Normalization::Variance => variance(),
+            Normalization::Range => {
+                let (lo, hi) = targets
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &y| {
+                        (lo.min(y), hi.max(y))
+                    });
+                hi - lo
+            }
+            Normalization::Mean => mean.abs(),
+        };
+        if scale > 0.0 {
+            Ok(scale)
+        } else {
+            Err(Error::InvalidParameter {
+                name: "targets",
+                value: format!("{self:?} scale 0"),
+                expected: "targets with a non-zero scale",
+            })
+        }
+    }
+}
+
+/// `RMSE / scale(targets)` for the chosen [`Normalization`]; [`nrmse`] is
+/// `nrmse_with(.., Normalization::Std)`.
+///
+/// # Errors
+/// As [`mse`], plus [`Error::InvalidParameter`] (`targets`) for a zero scale.
+///
+/// ```
+/// use resq::metrics::{Normalization, nrmse_with};
+/// assert_eq!(nrmse_with(&[2.0, 2.0], &[1.0, 3.0], Normalization::Range)?, 0.5);
+/// # Ok::<(), resq::Error>(())
+/// ```
+pub fn nrmse_with(
+    predictions: &[f64],
+    targets: &[f64],
+    normalization: Normalization,
+) -> Result<f64> {
+    let rmse = rmse(predictions, targets)?;
+    Ok(rmse / normalization.scale(targets)?)
+}
+
+/// NRMSE at a forecast horizon over several free runs: the RMSE, across runs, of the
+/// error at step `horizon` (1-based) of each run, divided by `scale` (typically the
+/// standard deviation of the whole series, [`Normalization::scale`]). With `horizon` 84
+/// on Mackey–Glass this is Jaeger's NRMSE84. `predictions` and `targets` are row-major
+/// runs × `run_len`. O(runs).
+///
+/// # Errors
+/// [`Error::DimensionMismatch`] for different lengths or a length that is not a multiple
+/// of `run_len`; [`Error::InvalidParameter`] if `horizon` is 0 or exceeds `run_len`, or
+/// `scale` is not finite and > 0; [`Error::NotEnoughSamples`] for no run; [`Error::NotFinite`].
+///
+/// ```
+/// // Two runs of 3 steps; at step 2 the errors are 1 and −1.
+/// let p = [0.0, 1.0, 0.0, 0.0, -1.0, 0.0];
+/// let y = [0.0; 6];
+/// assert_eq!(resq::metrics::nrmse_at_horizon(&p, &y, 3, 2, 2.0)?, 0.5);
+/// # Ok::<(), resq::Error>(())
+/// ```
+pub fn nrmse_at_horizon(
+    predictions: &[f64],
+    targets: &[f64],
+    run_len: usize,
+    horizon: usize,
+    scale: f64,
+) -> Result<f64> {
+    if horizon == 0 || horizon > run_len {
+        return Err(Error::InvalidParameter {
+            name: "horizon",
+            value: horizon.to_string(),
+            expected: "in 1..=run_len",
+        });
+    }
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(Error::InvalidParameter {
+            name: "scale",
+            value: scale.to_string(),
+            expected: "finite and > 0",
+        });
+    }
+    check(predictions, targets)?;
+    let runs = targets.len() / run_len;
+    check_len("targets", runs * run_len, targets.len())?;
+    let at = |v: &[f64]| -> Vec<f64> {
+        v.chunks_exact(run_len)
+            .map(|run| run[horizon - 1])
+            .collect()
+    };
+    Ok(rmse(&at(predictions), &at(targets))? / scale)
+}
+
+/// The threshold on the normalized error used by [`valid_prediction_steps`] by default:
+/// 0.4, as in Pathak et al. (2018) and the reservoir-forecasting papers after them.
+///
+/// ```
+/// assert_eq!(resq::metrics::VALID_TIME_THRESHOLD, 0.4);
+/// ```
+pub const VALID_TIME_THRESHOLD: f64 = 0.4;
+
+/// Valid prediction time of a closed-loop forecast, in steps: the number of leading steps
+/// whose normalized error `e(t) = √(Σᵢ (p_i(t) − y_i(t))² / Σᵢ σᵢ²)` stays ≤ `threshold`,
+/// σᵢ² being the variance of target component i over the whole run. Rows are
+/// row-major steps × `dim`. Multiply by the sample spacing and the largest Lyapunov
+/// exponent to get Lyapunov times ([`lyapunov_times`]). O(steps · dim).
+///
+/// # Errors
+/// As [`mse`]; [`Error::InvalidParameter`] for `dim = 0`, a threshold that is not finite
+/// and > 0, or constant targets; [`Error::DimensionMismatch`] for a length that is not a
+/// multiple of `dim`.
+///
+/// ```
+/// use resq::metrics::{VALID_TIME_THRESHOLD, valid_prediction_steps};
+/// let y = [1.0, -1.0, 1.0, -1.0]; // σ = 1
+/// let p = [1.0, -1.0, 0.0, 0.0];  // error 1 from step 3 on
+/// assert_eq!(valid_prediction_steps(&p, &y, 1, VALID_TIME_THRESHOLD)?, 2);
+/// # Ok::<(), resq::Error>(())
+/// ```
+pub fn valid_prediction_steps(
+    predictions: &[f64],
+    targets: &[f64],
+    dim: usize,
+    threshold: f64,
+) -> Result<usize> {
+    if dim == 0 {
+        return Err(Error::InvalidParameter {
+            name: "dim",
+            value: "0".into(),
+            expected: ">= 1",
+        });
+    }
+    if !(threshold.is_finite() && threshold > 0.0) {
+        return Err(Error::InvalidParameter {
+            name: "threshold",
+            value: threshold.to_string(),
+            expected: "finite and > 0",
+        });
+    }
+    check(predictions, targets)?;
+    let steps = targets.len() / dim;
+    check_len("targets", steps * dim, targets.len())?;
+    let total_variance: f64 = (0..dim)
+        .map(|i| {
+            let component: Vec<f64> = targets.iter().skip(i).step_by(dim).copied().collect();
+            Normalization::Variance.scale(&component).unwrap_or(0.0)
+        })
+        .sum();
+    if total_variance == 0.0 {
+        return Err(constant_targets());
+    }
+    let valid = predictions
+        .chunks_exact(dim)
+        .zip(targets.chunks_exact(dim))
+        .take_while(|(p, y)| {
+            let sq: f64 = p.iter().zip(*y).map(|(a, b)| (a - b) * (a - b)).sum();
+            (sq / total_variance).sqrt() <= threshold
+        })
+        .count();
+    Ok(valid)
+}
+
+/// Converts a number of steps to Lyapunov times: `steps · sample_spacing · λ_max`.
+///
+/// ```
+/// let t = resq::metrics::lyapunov_times(100, 0.02, resq::datasets::LORENZ_LYAPUNOV_EXPONENT);
+/// assert!((t - 1.812).abs() < 1e-12);
+/// ```
+pub fn lyapunov_times(steps: usize, sample_spacing: f64, lyapunov_exponent: f64) -> f64 {
+    steps as f64 * sample_spacing * lyapunov_exponent
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -132,6 +384,51 @@ mod tests {
             nrmse(&[1.0, 2.0], &[1.0, 1.0]),
             Err(Error::InvalidParameter { .. })
         ));
+    }
+
+    #[test]
+    fn normalizations_against_hand_computed_scales() {
+        let y = [1.0, 2.0, 3.0, 6.0]; // mean 3, variance (4+1+0+9)/4 = 3.5, range 5
+        let p = [2.0, 2.0, 2.0, 2.0]; // MSE (1+0+1+16)/4 = 4.5
+        let rmse_value = 4.5f64.sqrt();
+        assert_eq!(rmse(&p, &y).unwrap(), rmse_value);
+        assert!(
+            (nrmse_with(&p, &y, Normalization::Std).unwrap() - rmse_value / 3.5f64.sqrt()).abs()
+                < 1e-15
+        );
+        assert!(
+            (nrmse_with(&p, &y, Normalization::Variance).unwrap() - rmse_value / 3.5).abs() < 1e-15
+        );
+        assert!(
+            (nrmse_with(&p, &y, Normalization::Range).unwrap() - rmse_value / 5.0).abs() < 1e-15
+        );
+        assert!(
+            (nrmse_with(&p, &y, Normalization::Mean).unwrap() - rmse_value / 3.0).abs() < 1e-15
+        );
+        assert_eq!(
+            nrmse_with(&p, &y, Normalization::default()).unwrap(),
+            nrmse(&p, &y).unwrap()
+        );
+        assert_eq!(mae(&p, &y).unwrap(), (1.0 + 0.0 + 1.0 + 4.0) / 4.0);
+    }
+
+    #[test]
+    fn horizon_and_valid_time_pick_the_right_steps() {
+        // 3 runs × 4 steps; errors at step 3: 3, 0, −4 → RMSE √(25/3).
+        let mut p = [0.0; 12];
+        let y = [0.0; 12];
+        p[2] = 3.0;
+        p[10] = -4.0;
+        p[3] = 100.0; // step 4 must not count
+        let got = nrmse_at_horizon(&p, &y, 4, 3, 1.0).unwrap();
+        assert!((got - (25.0f64 / 3.0).sqrt()).abs() < 1e-15);
+        assert!(nrmse_at_horizon(&p, &y, 4, 5, 1.0).is_err());
+        assert!(nrmse_at_horizon(&p, &y, 5, 1, 1.0).is_err());
+        // Two components with variances 1 and 0: error norm over √1.
+        let y2 = [1.0, 5.0, -1.0, 5.0, 1.0, 5.0, -1.0, 5.0];
+        let p2 = [1.0, 5.3, -1.0, 5.0, 1.0, 5.5, -1.0, 5.0];
+        assert_eq!(valid_prediction_steps(&p2, &y2, 2, 0.4).unwrap(), 2);
+        assert_eq!(valid_prediction_steps(&p2, &y2, 2, 0.6).unwrap(), 4);
     }
 
     #[test]

@@ -1,0 +1,150 @@
+//! Running a trained network: warm-up from a prefix, open-loop prediction and
+//! closed-loop generation.
+
+use super::{Esn, EsnState, diverged};
+use crate::error::check_len;
+use crate::{Error, Result};
+
+/// An output buffer of `len` values, or a typed error if it cannot be allocated.
+fn output_buffer(what: &'static str, steps: usize, outputs: usize) -> Result<Vec<f64>> {
+    let too_large = || Error::InvalidParameter {
+        name: what,
+        value: steps.to_string(),
+        expected: "steps × outputs small enough to allocate",
+    };
+    let len = steps.checked_mul(outputs).ok_or_else(too_large)?;
+    let mut out = Vec::new();
+    out.try_reserve_exact(len).map_err(|_| too_large())?;
+    out.resize(len, 0.0);
+    Ok(out)
+}
+
+impl Esn {
+    /// Drives the network from the zero state through a prefix and returns the state to
+    /// continue from.
+    ///
+    /// With `teacher` (the prefix's targets, row-major T × o), the fed-back value at step t
+    /// is `teacher[t−1]`, as in training, and the returned state carries `teacher[T−1]` as
+    /// its last output; without it, the network feeds back its own outputs and carries its
+    /// last one. With m = 0 the prefix length comes from `teacher` (required then).
+    /// O(T · (nnz(W) + n · (m + o))).
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] / [`Error::NotFinite`] for the prefix's shapes or values;
+    /// [`Error::NotFinite`] (what = `"generated output (step)"`) if the outputs diverge.
+    ///
+    /// ```
+    /// use resq::{EsnConfig, Sequence};
+    /// let mut esn = EsnConfig { washout: 0, ..EsnConfig::default() }.build(&mut resq::seeded_rng(0))?;
+    /// let u = [0.1, 0.2, 0.3];
+    /// let state = esn.warm_up(&u, Some(&[0.2, 0.3, 0.4]))?;
+    /// assert_eq!(state.last_output(), &[0.4]);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn warm_up(&self, inputs: &[f64], teacher: Option<&[f64]>) -> Result<EsnState> {
+        let steps = self.check_sequence(inputs, teacher)?;
+        let (m, o) = (self.config.inputs(), self.config.outputs);
+        let mut state = self.zero_state();
+        let mut fed_back = vec![0.0; o];
+        let mut output = vec![0.0; o];
+        for t in 0..steps {
+            let u = &inputs[t * m..(t + 1) * m];
+            self.advance(&mut state, u, &fed_back);
+            match teacher {
+                Some(y) => fed_back.copy_from_slice(&y[t * o..(t + 1) * o]),
+                None => {
+                    self.output_into(state.reservoir.as_slice(), u, &mut output);
+                    if crate::simd::first_non_finite_f64(&output).is_some() {
+                        return Err(diverged(t));
+                    }
+                    fed_back.copy_from_slice(&output);
+                }
+            }
+        }
+        state.last_output = fed_back;
+        Ok(state)
+    }
+
+    /// Open-loop prediction: for each given input u(t) (row-major T × m), one update (fed
+    /// back: the previous output) and the output ŷ(t); returns T × o row-major. O(T · (nnz(W)
+    /// + n · (m + o))).
+    ///
+    /// # Errors
+    /// Before anything changes: [`Error::DimensionMismatch`] / [`Error::NotFinite`] for the
+    /// inputs or a state of another network; [`Error::NotFinite`] (what =
+    /// `"generated output (step)"`, index = the step) if an output is NaN or infinite.
+    /// `state` is only updated on success.
+    ///
+    /// ```
+    /// let esn = resq::EsnConfig::default().build(&mut resq::seeded_rng(0))?;
+    /// let mut state = esn.zero_state();
+    /// assert_eq!(esn.predict(&mut state, &[0.5, 0.1])?, vec![0.0, 0.0]); // untrained: zero readout
+    /// assert!(esn.predict(&mut state, &[f64::NAN]).is_err());
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn predict(&self, state: &mut EsnState, inputs: &[f64]) -> Result<Vec<f64>> {
+        self.check_state(state)?;
+        let steps = self.check_sequence(inputs, None)?;
+        let (m, o) = (self.config.inputs(), self.config.outputs);
+        let mut out = output_buffer("predict steps", steps, o)?;
+        let mut work = state.clone();
+        let mut fed_back = work.last_output.clone();
+        for (t, y) in out.chunks_exact_mut(o).enumerate() {
+            let u = &inputs[t * m..(t + 1) * m];
+            self.advance(&mut work, u, &fed_back);
+            self.output_into(work.reservoir.as_slice(), u, y);
+            if crate::simd::first_non_finite_f64(y).is_some() {
+                return Err(diverged(t));
+            }
+            fed_back.copy_from_slice(y);
+        }
+        work.last_output = fed_back;
+        *state = work;
+        Ok(out)
+    }
+
+    /// Closed-loop generation of `steps` outputs (row-major steps × o): at every step the
+    /// carried value v (the last output, or the teacher's last target after
+    /// [`warm_up`](Self::warm_up)) is fed back and, when the network has inputs, fed in as
+    /// the input; the new output becomes v. Trained as a one-step forecaster
+    /// (u(t) = s(t), y(t) = s(t+1)) and warmed up on s(0..T) with teacher s(1..=T), the
+    /// outputs are s(T+1), …, s(T+steps). O(steps · (nnz(W) + n · (m + o))), allocation-free
+    /// per step.
+    ///
+    /// # Errors
+    /// Before anything changes: [`Error::DimensionMismatch`] (what = `"generated inputs"`)
+    /// if the network has inputs and m ≠ o, or for a state of another network;
+    /// [`Error::InvalidParameter`] if the output cannot be allocated. A run that diverges
+    /// returns [`Error::NotFinite`] with what = `"generated output (step)"` and index = the
+    /// first step whose output is NaN or infinite; `state` is only updated on success.
+    ///
+    /// ```
+    /// use resq::{EsnConfig, Error, Readout};
+    /// let esn = EsnConfig::default().build(&mut resq::seeded_rng(0))?;
+    /// let mut state = esn.zero_state();
+    /// assert_eq!(esn.generate(&mut state, 3)?.len(), 3);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn generate(&self, state: &mut EsnState, steps: usize) -> Result<Vec<f64>> {
+        let (m, o) = (self.config.inputs(), self.config.outputs);
+        if m > 0 {
+            check_len("generated inputs", o, m)?;
+        }
+        self.check_state(state)?;
+        let mut out = output_buffer("generate steps", steps, o)?;
+        let mut work = state.clone();
+        let mut carried = work.last_output.clone();
+        for (t, y) in out.chunks_exact_mut(o).enumerate() {
+            let u = &carried[..m];
+            self.advance(&mut work, u, &carried);
+            self.output_into(work.reservoir.as_slice(), u, y);
+            if crate::simd::first_non_finite_f64(y).is_some() {
+                return Err(diverged(t));
+            }
+            carried.copy_from_slice(y);
+        }
+        work.last_output = carried;
+        *state = work;
+        Ok(out)
+    }
+}

@@ -1,0 +1,381 @@
+//! Tests of the pipeline against hand-written loops and a dense ridge solve.
+
+use super::*;
+use crate::{EsnConfig, ReservoirConfig, Ridge, Sequence, seeded_rng};
+
+fn small_config() -> EsnConfig {
+    EsnConfig {
+        reservoir: ReservoirConfig {
+            units: 12,
+            inputs: 2,
+            density: 0.5,
+            leak_rate: 0.7,
+            ..EsnConfig::default().reservoir
+        },
+        outputs: 2,
+        washout: 3,
+        ridge: Ridge {
+            lambda: 1e-3,
+            ..Ridge::default()
+        },
+        feedback_scaling: Some(0.4),
+        ..EsnConfig::default()
+    }
+}
+
+/// A deterministic pseudo-random series, row-major len × dim.
+fn signal(len: usize, dim: usize, phase: usize) -> Vec<f64> {
+    (0..len * dim)
+        .map(|k| (((k + phase) * 7919) % 113) as f64 / 56.0 - 1.0)
+        .collect()
+}
+
+/// Solves the symmetric system `a x = b` (dense, row-major) by Gaussian elimination with
+/// partial pivoting.
+fn dense_solve(mut a: Vec<f64>, mut b: Vec<f64>, n: usize) -> Vec<f64> {
+    for col in 0..n {
+        let pivot = (col..n)
+            .max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))
+            .unwrap();
+        for k in 0..n {
+            a.swap(col * n + k, pivot * n + k);
+        }
+        b.swap(col, pivot);
+        for row in col + 1..n {
+            let f = a[row * n + col] / a[col * n + col];
+            for k in col..n {
+                a[row * n + k] -= f * a[col * n + k];
+            }
+            b[row] -= f * b[col];
+        }
+    }
+    let mut x = vec![0.0; n];
+    for row in (0..n).rev() {
+        let s: f64 = (row + 1..n).map(|k| a[row * n + k] * x[k]).sum();
+        x[row] = (b[row] - s) / a[row * n + row];
+    }
+    x
+}
+
+#[test]
+fn fit_equals_a_dense_ridge_solve_on_hand_harvested_features() {
+    let config = small_config();
+    let mut esn = config.build(&mut seeded_rng(4)).unwrap();
+    let (u1, y1) = (signal(40, 2, 0), signal(40, 2, 5));
+    let (u2, y2) = (signal(25, 2, 11), signal(25, 2, 17));
+    esn.fit(&[Sequence::new(&u1, &y1), Sequence::new(&u2, &y2)])
+        .unwrap();
+    // Harvest by hand: reset per sequence, input [u, 0.4·y(t−1)], features [x, u, 1].
+    let reservoir = esn.reservoir();
+    let (mut rows, mut targets) = (Vec::new(), Vec::new());
+    for (u, y) in [(&u1, &y1), (&u2, &y2)] {
+        let mut x = reservoir.zero_state();
+        for t in 0..u.len() / 2 {
+            let fed = if t == 0 {
+                [0.0, 0.0]
+            } else {
+                [y[2 * t - 2], y[2 * t - 1]]
+            };
+            let drive = [u[2 * t], u[2 * t + 1], 0.4 * fed[0], 0.4 * fed[1]];
+            reservoir.step(&mut x, &drive).unwrap();
+            if t >= 3 {
+                let mut z = x.as_slice().to_vec();
+                z.extend_from_slice(&u[2 * t..2 * t + 2]);
+                z.push(1.0);
+                rows.push(z);
+                targets.push([y[2 * t], y[2 * t + 1]]);
+            }
+        }
+    }
+    assert_eq!(rows.len(), 37 + 22);
+    let f = 15; // 12 units + 2 inputs + constant
+    for o in 0..2 {
+        let mut a = vec![0.0; f * f];
+        let mut b = vec![0.0; f];
+        for (z, y) in rows.iter().zip(&targets) {
+            for i in 0..f {
+                b[i] += z[i] * y[o];
+                for j in 0..f {
+                    a[i * f + j] += z[i] * z[j];
+                }
+            }
+        }
+        for i in 0..f - 1 {
+            a[i * f + i] += 1e-3; // the constant is not penalized
+        }
+        let w = dense_solve(a, b, f);
+        let got = &esn.readout().weights()[o * 14..(o + 1) * 14];
+        for (g, e) in got.iter().zip(&w[..14]) {
+            assert!((g - e).abs() < 1e-8 * e.abs().max(1.0), "{g} vs {e}");
+        }
+        assert!((esn.readout().intercept()[o] - w[14]).abs() < 1e-8);
+    }
+}
+
+#[test]
+fn harvest_is_bit_identical_whatever_the_thread_count() {
+    let config = EsnConfig {
+        state_noise: 1e-3,
+        noise_seed: 9,
+        ..small_config()
+    };
+    let esn = config.build(&mut seeded_rng(1)).unwrap();
+    let data: Vec<(Vec<f64>, Vec<f64>)> = (0..7)
+        .map(|i| (signal(30 + 3 * i, 2, i), signal(30 + 3 * i, 2, 50 + i)))
+        .collect();
+    let sequences: Vec<Sequence<'_>> = data.iter().map(|(u, y)| Sequence::new(u, y)).collect();
+    let fit_with = |threads: usize, config: &EsnConfig| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut esn = Esn::assemble(
+            config.clone(),
+            esn.reservoir().clone(),
+            esn.readout().clone(),
+        );
+        pool.install(|| esn.fit(&sequences)).unwrap();
+        esn.readout()
+            .weights()
+            .iter()
+            .map(|w| w.to_bits())
+            .collect::<Vec<_>>()
+    };
+    let one = fit_with(1, &config);
+    assert_eq!(one, fit_with(3, &config));
+    assert_eq!(one, fit_with(8, &config));
+    // The noise is there and seeded: another seed changes the fit.
+    let other = EsnConfig {
+        noise_seed: 10,
+        ..config.clone()
+    };
+    assert_ne!(one, fit_with(2, &other));
+}
+
+#[test]
+fn predict_and_generate_equal_hand_written_loops() {
+    let config = EsnConfig {
+        outputs: 2,
+        ..small_config()
+    };
+    let mut esn = config.build(&mut seeded_rng(2)).unwrap();
+    let (u, y) = (signal(60, 2, 3), signal(60, 2, 8));
+    esn.fit(&[Sequence::new(&u, &y)]).unwrap();
+    let (r, readout) = (esn.reservoir(), esn.readout());
+    let features = |x: &crate::State, u: &[f64]| {
+        let mut z = x.as_slice().to_vec();
+        z.extend_from_slice(u);
+        z
+    };
+    // Open loop: the previous output is fed back.
+    let test_u = signal(10, 2, 40);
+    let mut state = esn.zero_state();
+    let got = esn.predict(&mut state, &test_u).unwrap();
+    let mut x = r.zero_state();
+    let mut last = vec![0.0, 0.0];
+    for t in 0..10 {
+        let uu = &test_u[2 * t..2 * t + 2];
+        r.step(&mut x, &[uu[0], uu[1], 0.4 * last[0], 0.4 * last[1]])
+            .unwrap();
+        last = readout.predict(&features(&x, uu)).unwrap();
+        for o in 0..2 {
+            assert!((got[2 * t + o] - last[o]).abs() < 1e-12);
+        }
+    }
+    assert_eq!(state.last_output(), &got[18..]);
+    // Closed loop from a teacher-forced warm-up: the carried value is the teacher's last.
+    let mut state = esn.warm_up(&u[..20], Some(&y[..20])).unwrap();
+    assert_eq!(state.last_output(), &y[18..20]);
+    let generated = esn.generate(&mut state, 15).unwrap();
+    let mut x = esn
+        .warm_up(&u[..20], Some(&y[..20]))
+        .unwrap()
+        .reservoir()
+        .clone();
+    let mut v = y[18..20].to_vec();
+    for t in 0..15 {
+        r.step(&mut x, &[v[0], v[1], 0.4 * v[0], 0.4 * v[1]])
+            .unwrap();
+        v = readout.predict(&features(&x, &v)).unwrap();
+        for o in 0..2 {
+            assert!((generated[2 * t + o] - v[o]).abs() < 1e-9 * v[o].abs().max(1.0));
+        }
+    }
+}
+
+#[test]
+fn warm_up_without_teacher_is_open_loop_prediction() {
+    let mut esn = small_config().build(&mut seeded_rng(5)).unwrap();
+    let (u, y) = (signal(50, 2, 1), signal(50, 2, 2));
+    esn.fit(&[Sequence::new(&u, &y)]).unwrap();
+    let warm = esn.warm_up(&u[..30], None).unwrap();
+    let mut state = esn.zero_state();
+    let predicted = esn.predict(&mut state, &u[..30]).unwrap();
+    assert_eq!(warm.last_output(), &predicted[28..]);
+    assert_eq!(warm.reservoir(), state.reservoir());
+}
+
+#[test]
+fn bad_input_is_rejected_before_anything_changes() {
+    let mut esn = small_config().build(&mut seeded_rng(0)).unwrap();
+    let (u, y) = (signal(20, 2, 0), signal(20, 2, 1));
+    esn.fit(&[Sequence::new(&u, &y)]).unwrap();
+    let before = esn.readout().clone();
+    let mut bad_y = y.clone();
+    bad_y[7] = f64::NAN;
+    assert!(matches!(
+        esn.fit(&[Sequence::new(&u, &y), Sequence::new(&u, &bad_y)]),
+        Err(Error::NotFinite {
+            what: "targets",
+            index: 7
+        })
+    ));
+    assert!(matches!(
+        esn.fit(&[Sequence::new(&u[..39], &y)]),
+        Err(Error::DimensionMismatch { what: "inputs", .. })
+    ));
+    assert!(matches!(
+        esn.fit(&[Sequence::new(&u[..6], &y[..6])]),
+        Err(Error::NotEnoughSamples { .. })
+    ));
+    assert!(matches!(esn.fit(&[]), Err(Error::NotEnoughSamples { .. })));
+    assert_eq!(esn.readout(), &before);
+    // Generation needs inputs matching outputs.
+    let one_output = EsnConfig {
+        outputs: 1,
+        ..small_config()
+    }
+    .build(&mut seeded_rng(0))
+    .unwrap();
+    let mut state = one_output.zero_state();
+    assert!(matches!(
+        one_output.generate(&mut state, 3),
+        Err(Error::DimensionMismatch {
+            what: "generated inputs",
+            ..
+        })
+    ));
+    // A state of another network.
+    let mut foreign = one_output.zero_state();
+    assert!(esn.predict(&mut foreign, &u).is_err());
+    assert!(
+        EsnConfig {
+            feedback_scaling: Some(f64::NAN),
+            ..small_config()
+        }
+        .validate()
+        .is_err()
+    );
+    let no_inputs = EsnConfig {
+        reservoir: ReservoirConfig {
+            inputs: 0,
+            ..small_config().reservoir
+        },
+        feedback_scaling: None,
+        ..small_config()
+    };
+    assert!(matches!(
+        no_inputs.validate(),
+        Err(Error::InvalidParameter { name: "inputs", .. })
+    ));
+}
+
+#[test]
+fn a_pure_feedback_generator_runs_without_inputs() {
+    let config = EsnConfig {
+        reservoir: ReservoirConfig {
+            units: 40,
+            inputs: 0,
+            ..EsnConfig::default().reservoir
+        },
+        washout: 20,
+        feedback_scaling: Some(1.0),
+        input_to_readout: false,
+        ..EsnConfig::default()
+    };
+    let mut esn = config.build(&mut seeded_rng(3)).unwrap();
+    let y: Vec<f64> = (0..400).map(|t| (t as f64 * 0.2).sin() * 0.5).collect();
+    esn.fit(&[Sequence::new(&[], &y[..300])]).unwrap();
+    let mut state = esn.warm_up(&[], Some(&y[..300])).unwrap();
+    let generated = esn.generate(&mut state, 20).unwrap();
+    assert!(crate::metrics::nrmse(&generated, &y[300..320]).unwrap() < 0.1);
+}
+
+#[cfg(feature = "serde")]
+mod serde_tests {
+    use super::*;
+
+    fn trained() -> Esn {
+        let mut esn = small_config().build(&mut seeded_rng(6)).unwrap();
+        let (u, y) = (signal(40, 2, 0), signal(40, 2, 9));
+        esn.fit(&[Sequence::new(&u, &y)]).unwrap();
+        esn
+    }
+
+    #[test]
+    fn a_saved_model_loads_and_runs_identically() {
+        let esn = trained();
+        let json = serde_json::to_string(&esn).unwrap();
+        let loaded: Esn = serde_json::from_str(&json).unwrap();
+        assert_eq!(serde_json::to_string(&loaded).unwrap(), json);
+        let u = signal(12, 2, 4);
+        let (mut a, mut b) = (esn.zero_state(), loaded.zero_state());
+        assert_eq!(
+            esn.predict(&mut a, &u).unwrap(),
+            loaded.predict(&mut b, &u).unwrap()
+        );
+        assert_eq!(
+            esn.generate(&mut a, 5).unwrap(),
+            loaded.generate(&mut b, 5).unwrap()
+        );
+    }
+
+    #[test]
+    fn inconsistent_files_are_rejected() {
+        let value = serde_json::to_value(trained()).unwrap();
+        let load = |v: &serde_json::Value| serde_json::from_value::<Esn>(v.clone());
+        let mut wrong_units = value.clone();
+        wrong_units["config"]["reservoir"]["units"] = 13.into();
+        assert!(load(&wrong_units).is_err());
+        let mut wrong_features = value.clone();
+        wrong_features["config"]["input_to_readout"] = false.into();
+        assert!(
+            load(&wrong_features)
+                .unwrap_err()
+                .to_string()
+                .contains("esn readout")
+        );
+        let mut bad_config = value.clone();
+        bad_config["config"]["state_noise"] = (-1.0).into();
+        assert!(load(&bad_config).is_err());
+        let mut no_intercept = value.clone();
+        no_intercept["config"]["ridge"]["fit_intercept"] = false.into();
+        assert!(load(&no_intercept).is_err());
+        let mut fewer_outputs = value.clone();
+        fewer_outputs["config"]["outputs"] = 1.into();
+        assert!(load(&fewer_outputs).is_err());
+    }
+
+    #[test]
+    fn a_diverging_generator_reports_the_step() {
+        let mut value = serde_json::to_value(trained()).unwrap();
+        // Output = 1e200 · (input 0): finite at step 0, overflows at step 1.
+        let weights = value["readout"]["weights"].as_array_mut().unwrap();
+        for w in weights.iter_mut() {
+            *w = 0.0.into();
+        }
+        weights[12] = 1e200.into(); // output 0, feature "input 0"
+        weights[14 + 12] = 1e200.into(); // output 1, feature "input 0"
+        let esn: Esn = serde_json::from_value(value).unwrap();
+        let mut state = esn.warm_up(&[1.0, 1.0], Some(&[1.0, 1.0])).unwrap();
+        let before = state.clone();
+        assert!(matches!(
+            esn.generate(&mut state, 10),
+            Err(Error::NotFinite {
+                what: "generated output (step)",
+                index: 1
+            })
+        ));
+        assert_eq!(state, before);
+    }
+}
