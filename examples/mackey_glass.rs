@@ -10,6 +10,9 @@
 //! (`DIR/mackey_glass.svg`, target vs generated). `--export DIR` also writes the data
 //! and the hyperparameters for `scripts/reservoirpy_compare.py`.
 //!
+//! The defaults (no feedback, no noise; input shift 0.9, α = 0.5, ρ = 1, λ = 1e-10) reach
+//! NRMSE84 ≈ 3e-4; `--noise 1e-7` (Jaeger's state noise) brings it to ≈ 2.8e-4.
+//!
 //! ```text
 //! cargo run --release --example mackey_glass -- --seeds 5 --starts 20
 //! ```
@@ -49,22 +52,22 @@ struct Cli {
     #[arg(long, default_value_t = 100)]
     washout: usize,
     /// True values fed before each free run
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 1000)]
     warmup: usize,
     /// Free-run horizon
     #[arg(long, default_value_t = 84)]
     horizon: usize,
     /// Spectral radius of W
-    #[arg(long, default_value_t = 0.95)]
+    #[arg(long, default_value_t = 1.0)]
     spectral_radius: f64,
     /// Leak rate α
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 0.5)]
     leak_rate: f64,
     /// Density of W
     #[arg(long, default_value_t = 0.05)]
     density: f64,
     /// W_in entries uniform in ±input_scale
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 1.0)]
     input_scale: f64,
     /// Bias entries uniform in ±bias_scale
     #[arg(long, default_value_t = 0.2)]
@@ -73,7 +76,7 @@ struct Cli {
     #[arg(long, default_value_t = 0.9)]
     shift: f64,
     /// Ridge λ
-    #[arg(long, default_value_t = 1e-9)]
+    #[arg(long, default_value_t = 1e-10)]
     lambda: f64,
     /// Training state noise amplitude
     #[arg(long, default_value_t = 0.0)]
@@ -233,7 +236,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// Writes seed 0's series and the experiment's settings for the ReservoirPy script.
+/// Writes every seed's series and the experiment's settings for the ReservoirPy script.
 fn export(
     cli: &Cli,
     dir: &std::path::Path,
@@ -241,7 +244,7 @@ fn export(
 ) -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(dir)?;
     let data = serde_json::json!({
-        "series": series(cli, 0)?,
+        "series": (0..cli.seeds).map(|seed| series(cli, seed)).collect::<resq::Result<Vec<_>>>()?,
         "summary": summary,
     });
     std::fs::write(dir.join("mackey_glass.json"), serde_json::to_string(&data)?)?;

@@ -33,6 +33,37 @@
 //! # Ok::<(), resq::Error>(())
 //! ```
 //!
+//! ## Time series
+//!
+//! [`Esn`] is the pipeline every reservoir-computing user starts with: drive the
+//! reservoir with one or many sequences (reset and washout at each), fit the readout on
+//! the features `[x(t); u(t)]` and an intercept, then [`predict`](Esn::predict) open loop
+//! or [`generate`](Esn::generate) closed loop after a [`warm_up`](Esn::warm_up). Output
+//! feedback (teacher-forced in training) and seeded state noise are options of
+//! [`EsnConfig`]. [`datasets`] generates the usual benchmarks (Mackey–Glass, NARMA,
+//! Lorenz, Rössler, Hénon, logistic) and [`metrics`] scores forecasts (NRMSE with a
+//! chosen normalization, NRMSE at a horizon, valid prediction time). The
+//! `mackey_glass` and `forecast` examples run the standard experiments.
+//!
+//! ```
+//! use resq::{EsnConfig, ReservoirConfig, Sequence, datasets, metrics};
+//! // NARMA-10 one step ahead, trained on two episodes of different lengths.
+//! let task = datasets::narma(10, 3_000, &mut resq::seeded_rng(0))?;
+//! let config = EsnConfig {
+//!     reservoir: ReservoirConfig { units: 200, inputs: 1, ..EsnConfig::default().reservoir },
+//!     ..EsnConfig::default()
+//! };
+//! let mut esn = config.build(&mut resq::seeded_rng(1))?;
+//! esn.fit(&[
+//!     Sequence::new(&task.inputs[..1_200], &task.targets[..1_200]),
+//!     Sequence::new(&task.inputs[1_200..2_500], &task.targets[1_200..2_500]),
+//! ])?;
+//! let mut state = esn.warm_up(&task.inputs[2_400..2_500], None)?;
+//! let predicted = esn.predict(&mut state, &task.inputs[2_500..])?;
+//! assert!(metrics::nrmse(&predicted, &task.targets[2_500..])? < 0.6);
+//! # Ok::<(), resq::Error>(())
+//! ```
+//!
 //! ## The paper's learning loop
 //!
 //! [`FittedQ`] runs approximate policy iteration on any [`Environment`]: ε-greedy

@@ -18,6 +18,7 @@ use rand::Rng;
 /// | `feedback_scaling` | `None` | finite, ≠ 0 | `Some(s)`: feed the previous output back through `W_fb` scaled by s |
 /// | `state_noise` | 0 | finite, ≥ 0 | amplitude ν of uniform noise on the state during training |
 /// | `noise_seed` | 0 | — | seed of the training noise |
+/// | `sum_parts` | 2 | ≥ 1 | parts each sequence's normal-equation sums are split into and computed in parallel ([`NormalEquations::with_threads`](crate::NormalEquations::with_threads)); the fit depends on this number, never on the thread count |
 ///
 /// **Feedback.** `W_fb` (units × o) is drawn exactly like `W_in`, from
 /// `reservoir.input_weights` and `reservoir.input_density`: the reservoir is built with
@@ -62,6 +63,8 @@ pub struct EsnConfig {
     pub state_noise: f64,
     /// Seed of the training noise.
     pub noise_seed: u64,
+    /// Parts each sequence's sums are split into (computed in parallel), ≥ 1.
+    pub sum_parts: usize,
 }
 
 impl Default for EsnConfig {
@@ -86,6 +89,7 @@ impl Default for EsnConfig {
             feedback_scaling: None,
             state_noise: 0.0,
             noise_seed: 0,
+            sum_parts: 2,
         }
     }
 }
@@ -148,7 +152,7 @@ impl EsnConfig {
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad field (`outputs`, `inputs`,
-    /// `feedback_scaling`, `state_noise`), or the errors of
+    /// `feedback_scaling`, `sum_parts`, `state_noise`), or the errors of
     /// [`ReservoirConfig::validate`] and [`Ridge::validate`].
     ///
     /// ```
@@ -174,6 +178,9 @@ impl EsnConfig {
         }
         if self.inputs() + self.feedback_inputs() == 0 {
             return invalid("inputs", "0".into(), ">= 1 unless there is feedback");
+        }
+        if self.sum_parts == 0 {
+            return invalid("sum_parts", "0".into(), ">= 1");
         }
         if !(self.state_noise.is_finite() && self.state_noise >= 0.0) {
             return invalid(

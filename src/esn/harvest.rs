@@ -19,7 +19,8 @@ impl Esn {
     /// value fed back at step t is the target y(t−1) (teacher forcing). The first
     /// `washout` steps of each sequence are driven but not used. Sequences are harvested in
     /// parallel on rayon's pool and their sums added in sequence order, each sequence as
-    /// one batch, so the readout has the same bits whatever the thread count.
+    /// one batch split into [`sum_parts`](super::EsnConfig::sum_parts) parallel parts, so
+    /// the readout has the same bits whatever the thread count.
     ///
     /// Cost: O(T · (nnz(W) + n · (m + o))) for the harvest, O(T · F²) for the sums and
     /// O(F³) for the solve (T kept steps, F = [`EsnConfig::features`](super::EsnConfig::features));
@@ -73,7 +74,8 @@ impl Esn {
                 available: 0,
             });
         }
-        let mut sums = NormalEquations::new(features, self.config.outputs)?;
+        let mut sums = NormalEquations::new(features, self.config.outputs)?
+            .with_threads(self.config.sum_parts)?;
         let group = 2 * rayon::current_num_threads().max(1);
         for (g, chunk) in sequences.chunks(group).enumerate() {
             let harvests: Vec<Harvest> = chunk

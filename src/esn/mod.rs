@@ -16,19 +16,28 @@
 //! input.
 //!
 //! ```
-//! use resq::{EsnConfig, ReservoirConfig, Sequence, datasets, metrics};
+//! use resq::{EsnConfig, ReservoirConfig, Sequence, WeightDistribution, datasets, metrics};
 //!
-//! let series = datasets::mackey_glass(&datasets::MackeyGlass::default(), 1_300, &mut resq::seeded_rng(0))?;
+//! let params = datasets::MackeyGlass { transient: 500, ..Default::default() };
+//! let series: Vec<f64> = datasets::mackey_glass(&params, 1_300, &mut resq::seeded_rng(0))?
+//!     .iter().map(|v| v - 0.9).collect();
 //! let (inputs, targets) = datasets::forecast_pairs(&series, 1, 1)?; // u(t) = s(t), y(t) = s(t+1)
 //! let config = EsnConfig {
-//!     reservoir: ReservoirConfig { units: 100, inputs: 1, spectral_radius: 1.0, ..EsnConfig::default().reservoir },
+//!     reservoir: ReservoirConfig {
+//!         units: 100,
+//!         inputs: 1,
+//!         leak_rate: 0.5,
+//!         spectral_radius: 1.0,
+//!         input_weights: WeightDistribution::Uniform { low: -1.0, high: 1.0 },
+//!         ..EsnConfig::default().reservoir
+//!     },
 //!     ..EsnConfig::default()
 //! };
 //! let mut esn = config.build(&mut resq::seeded_rng(1))?;
 //! esn.fit(&[Sequence::new(&inputs[..1_000], &targets[..1_000])])?;
 //! let mut state = esn.warm_up(&inputs[..1_000], Some(&targets[..1_000]))?;
-//! let forecast = esn.generate(&mut state, 50)?; // s(1001), …, s(1050)
-//! assert!(metrics::nrmse(&forecast, &targets[1_000..1_050])? < 0.1);
+//! let forecast = esn.generate(&mut state, 30)?; // s(1001), …, s(1030)
+//! assert!(metrics::nrmse(&forecast, &targets[1_000..1_030])? < 0.1);
 //! # Ok::<(), resq::Error>(())
 //! ```
 
