@@ -42,6 +42,19 @@ fn sums_of_squares(predictions: &[f64], targets: &[f64]) -> (f64, f64) {
         })
 }
 
+/// [`Error::InvalidParameter`] unless `value` is finite and > 0.
+fn check_positive(name: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidParameter {
+            name,
+            value: value.to_string(),
+            expected: "finite and > 0",
+        })
+    }
+}
+
 fn constant_targets() -> Error {
     Error::InvalidParameter {
         name: "targets",
@@ -265,13 +278,7 @@ pub fn nrmse_at_horizon(
             expected: "in 1..=run_len",
         });
     }
-    if !(scale.is_finite() && scale > 0.0) {
-        return Err(Error::InvalidParameter {
-            name: "scale",
-            value: scale.to_string(),
-            expected: "finite and > 0",
-        });
-    }
+    check_positive("scale", scale)?;
     check(predictions, targets)?;
     let runs = targets.len() / run_len;
     check_len("targets", runs * run_len, targets.len())?;
@@ -322,13 +329,7 @@ pub fn valid_prediction_steps(
             expected: ">= 1",
         });
     }
-    if !(threshold.is_finite() && threshold > 0.0) {
-        return Err(Error::InvalidParameter {
-            name: "threshold",
-            value: threshold.to_string(),
-            expected: "finite and > 0",
-        });
-    }
+    check_positive("threshold", threshold)?;
     check(predictions, targets)?;
     let steps = targets.len() / dim;
     check_len("targets", steps * dim, targets.len())?;

@@ -85,22 +85,10 @@ impl Esn {
     pub fn predict(&self, state: &mut EsnState, inputs: &[f64]) -> Result<Vec<f64>> {
         self.check_state(state)?;
         let steps = self.check_sequence(inputs, None)?;
-        let (m, o) = (self.config.inputs(), self.config.outputs);
-        let mut out = output_buffer("predict steps", steps, o)?;
-        let mut work = state.clone();
-        let mut fed_back = work.last_output.clone();
-        for (t, y) in out.chunks_exact_mut(o).enumerate() {
-            let u = &inputs[t * m..(t + 1) * m];
-            self.advance(&mut work, u, &fed_back);
-            self.output_into(work.reservoir.as_slice(), u, y);
-            if crate::simd::first_non_finite_f64(y).is_some() {
-                return Err(diverged(t));
-            }
-            fed_back.copy_from_slice(y);
-        }
-        work.last_output = fed_back;
-        *state = work;
-        Ok(out)
+        let m = self.config.inputs();
+        self.run_loop(state, steps, "predict steps", |t, _, u| {
+            u.copy_from_slice(&inputs[t * m..(t + 1) * m]);
+        })
     }
 
     /// Closed-loop generation of `steps` outputs (row-major steps × o): at every step the
@@ -131,13 +119,30 @@ impl Esn {
             check_len("generated inputs", o, m)?;
         }
         self.check_state(state)?;
-        let mut out = output_buffer("generate steps", steps, o)?;
+        self.run_loop(state, steps, "generate steps", |_, carried, u| {
+            u.copy_from_slice(&carried[..m]);
+        })
+    }
+
+    /// `steps` updates from `state` (checked), each with the input that `next_input(t,
+    /// carried, u)` writes into `u` and the carried value fed back; the output becomes the
+    /// carried value. `state` is replaced only if no output diverges.
+    fn run_loop(
+        &self,
+        state: &mut EsnState,
+        steps: usize,
+        what: &'static str,
+        mut next_input: impl FnMut(usize, &[f64], &mut [f64]),
+    ) -> Result<Vec<f64>> {
+        let o = self.config.outputs;
+        let mut out = output_buffer(what, steps, o)?;
         let mut work = state.clone();
         let mut carried = work.last_output.clone();
+        let mut u = vec![0.0; self.config.inputs()];
         for (t, y) in out.chunks_exact_mut(o).enumerate() {
-            let u = &carried[..m];
-            self.advance(&mut work, u, &carried);
-            self.output_into(work.reservoir.as_slice(), u, y);
+            next_input(t, &carried, &mut u);
+            self.advance(&mut work, &u, &carried);
+            self.output_into(work.reservoir.as_slice(), &u, y);
             if crate::simd::first_non_finite_f64(y).is_some() {
                 return Err(diverged(t));
             }
