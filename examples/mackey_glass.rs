@@ -91,6 +91,8 @@ struct SeedResult {
     nrmse: f64,
     fit_seconds: f64,
     generate_seconds_per_step: f64,
+    /// Which solver the readout fit ended up using.
+    solver: String,
     plot: Option<(Vec<f64>, Vec<f64>)>,
 }
 
@@ -138,6 +140,7 @@ fn run_seed(cli: &Cli, seed: u64) -> resq::Result<SeedResult> {
         &shifted[1..=cli.train],
     )])?;
     let fit_seconds = start.elapsed().as_secs_f64();
+    let solver = format!("{:?}", esn.readout().diagnostics().solver_used);
     let (mut predicted, mut actual) = (Vec::new(), Vec::new());
     let mut generate_seconds = 0.0;
     let mut plot = None;
@@ -162,6 +165,7 @@ fn run_seed(cli: &Cli, seed: u64) -> resq::Result<SeedResult> {
         nrmse,
         fit_seconds,
         generate_seconds_per_step: generate_seconds / (cli.starts * cli.horizon) as f64,
+        solver,
         plot,
     })
 }
@@ -178,10 +182,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for seed in 0..cli.seeds {
         let r = run_seed(&cli, seed)?;
         println!(
-            "seed {seed}: NRMSE{} = {:.3e}, fit {:.3} s, {:.2} µs per generated step",
+            "seed {seed}: NRMSE{} = {:.3e}, fit {:.3} s ({}), {:.2} µs per generated step",
             cli.horizon,
             r.nrmse,
             r.fit_seconds,
+            r.solver,
             1e6 * r.generate_seconds_per_step
         );
         results.push(r);
@@ -209,6 +214,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "seeds": cli.seeds,
         "starts": cli.starts,
         "fit_seconds": fit,
+        "solver_used": results.iter().map(|r| r.solver.clone()).collect::<Vec<_>>(),
         "generate_seconds_per_step": per_step,
         "hyperparameters": {
             "spectral_radius": cli.spectral_radius, "leak_rate": cli.leak_rate, "density": cli.density,
