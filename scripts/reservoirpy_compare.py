@@ -4,13 +4,13 @@ same hyperparameters, and prints one table of accuracy and time for both.
 
 Setup (once; ReservoirPy is on PyPI):
 
-    python3 -m venv /work/venv-rpy && /work/venv-rpy/bin/pip install reservoirpy
+    python3 -m venv target/venv-rpy && target/venv-rpy/bin/pip install reservoirpy
 
 Then export the data and resq's results, and compare:
 
     cargo run --release --example mackey_glass -- --out target/compare/mg --export target/compare
     cargo run --release --example forecast -- --out target/compare/forecast --export target/compare
-    /work/venv-rpy/bin/python scripts/reservoirpy_compare.py target/compare
+    target/venv-rpy/bin/python scripts/reservoirpy_compare.py target/compare
 
 What is the same: the series (exported by resq), the splits, washout, warm-up and
 horizons, and every hyperparameter (units, spectral radius, W density, W entries ±1,

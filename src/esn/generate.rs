@@ -31,6 +31,7 @@ impl Esn {
     ///
     /// # Errors
     /// [`Error::DimensionMismatch`] / [`Error::NotFinite`] for the prefix's shapes or values;
+    /// [`Error::InvalidParameter`] (`teacher`) for m = 0 without a teacher;
     /// [`Error::NotFinite`] (what = `"generated output (step)"`) if the outputs diverge.
     ///
     /// ```
@@ -42,6 +43,13 @@ impl Esn {
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn warm_up(&self, inputs: &[f64], teacher: Option<&[f64]>) -> Result<EsnState> {
+        if self.config.inputs() == 0 && teacher.is_none() {
+            return Err(Error::InvalidParameter {
+                name: "teacher",
+                value: "None".into(),
+                expected: "the prefix's targets when the network has no inputs",
+            });
+        }
         let steps = self.check_sequence(inputs, teacher)?;
         let (m, o) = (self.config.inputs(), self.config.outputs);
         let mut state = self.zero_state();
@@ -66,7 +74,8 @@ impl Esn {
     }
 
     /// Open-loop prediction: for each given input u(t) (row-major T × m), one update (fed
-    /// back: the previous output) and the output ŷ(t); returns T × o row-major. O(T · (nnz(W)
+    /// back: the previous output) and the output ŷ(t); returns T × o row-major (empty for a
+    /// network without inputs: it runs with [`generate`](Self::generate)). O(T · (nnz(W)
     /// + n · (m + o))).
     ///
     /// # Errors

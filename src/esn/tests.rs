@@ -296,6 +296,13 @@ fn a_pure_feedback_generator_runs_without_inputs() {
     let mut esn = config.build(&mut seeded_rng(3)).unwrap();
     let y: Vec<f64> = (0..400).map(|t| (t as f64 * 0.2).sin() * 0.5).collect();
     esn.fit(&[Sequence::new(&[], &y[..300])]).unwrap();
+    assert!(matches!(
+        esn.warm_up(&[], None),
+        Err(Error::InvalidParameter {
+            name: "teacher",
+            ..
+        })
+    ));
     let mut state = esn.warm_up(&[], Some(&y[..300])).unwrap();
     let generated = esn.generate(&mut state, 20).unwrap();
     assert!(crate::metrics::nrmse(&generated, &y[300..320]).unwrap() < 0.1);
