@@ -120,8 +120,12 @@ fn harvest_is_bit_identical_whatever_the_thread_count() {
         ..small_config()
     };
     let esn = config.build(&mut seeded_rng(1)).unwrap();
-    let data: Vec<(Vec<f64>, Vec<f64>)> = (0..7)
-        .map(|i| (signal(30 + 3 * i, 2, i), signal(30 + 3 * i, 2, 50 + i)))
+    // Seven short episodes and one of 600 steps, whose sums are split into two parts.
+    let data: Vec<(Vec<f64>, Vec<f64>)> = (0..8)
+        .map(|i| {
+            let len = if i == 7 { 600 } else { 30 + 3 * i };
+            (signal(len, 2, i), signal(len, 2, 50 + i))
+        })
         .collect();
     let sequences: Vec<Sequence<'_>> = data.iter().map(|(u, y)| Sequence::new(u, y)).collect();
     let fit_with = |threads: usize, config: &EsnConfig| {
@@ -150,6 +154,18 @@ fn harvest_is_bit_identical_whatever_the_thread_count() {
         ..config.clone()
     };
     assert_ne!(one, fit_with(2, &other));
+    // The part count, not the thread count, decides the rounding: one part agrees closely.
+    let single = EsnConfig {
+        sum_parts: 1,
+        ..config.clone()
+    };
+    let single_weights: Vec<f64> = fit_with(3, &single)
+        .iter()
+        .map(|&b| f64::from_bits(b))
+        .collect();
+    for (a, b) in one.iter().map(|&b| f64::from_bits(b)).zip(&single_weights) {
+        assert!((a - b).abs() <= 1e-6 * b.abs().max(1.0), "{a} vs {b}");
+    }
 }
 
 #[test]
