@@ -362,11 +362,12 @@ mod serde_tests {
         assert!(load(&wrong_units).is_err());
         let mut wrong_features = value.clone();
         wrong_features["config"]["input_to_readout"] = false.into();
+        assert!(load(&wrong_features).is_err());
+        // Through resq::io, the error is typed and names the part.
+        let typed = crate::io::from_json_str::<Esn>(&wrong_features.to_string()).unwrap_err();
         assert!(
-            load(&wrong_features)
-                .unwrap_err()
-                .to_string()
-                .contains("esn readout")
+            matches!(&typed, Error::InvalidModel { what: "esn", field, .. } if field == "readout"),
+            "{typed:?}"
         );
         let mut bad_config = value.clone();
         bad_config["config"]["state_noise"] = (-1.0).into();
