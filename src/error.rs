@@ -69,6 +69,21 @@ pub enum Error {
         /// How many there are.
         available: usize,
     },
+    /// A recursive estimator's inverse covariance is no longer positive definite (a
+    /// quadratic form or a diagonal entry came out ≤ 0 or non-finite): its update was
+    /// refused instead of producing NaN weights.
+    #[error(
+        "{what} lost positive definiteness after {samples} samples (value {value:e}); \
+         restart it with a smaller delta, or a forgetting factor closer to 1"
+    )]
+    NotPositiveDefinite {
+        /// The estimator (`"RLS inverse covariance"`).
+        what: &'static str,
+        /// Samples it had absorbed before the refused update.
+        samples: u64,
+        /// The offending quadratic form or diagonal entry.
+        value: f64,
+    },
     /// An iterative method did not converge.
     #[error("{what} did not converge in {iterations} iterations (last residual {residual:e})")]
     NoConvergence {

@@ -10,6 +10,11 @@
 //! - [`Readout`] — the fitted map `y = W_out x + b_out` returned by
 //!   [`NormalEquations::solve`].
 //!
+//! Online learners sit beside the batch path behind one [`Trainer`] trait (samples in,
+//! a [`Readout`] out): [`RidgeTrainer`] (the accumulator and its [`Ridge`], the only one
+//! that removes samples exactly), [`Rls`] (recursive least squares with forgetting,
+//! O(n²) per sample) and [`Lms`] (least mean squares, normalized or not, O(n)).
+//!
 //! ```
 //! use resq::{NormalEquations, Ridge};
 //! // y = 2 x0 - x1 + 0.5, observed without noise.
@@ -27,17 +32,23 @@
 mod batch;
 mod compensated;
 mod linear;
+mod lms;
 mod normal_equations;
 mod ridge;
+mod rls;
 mod solve;
 #[cfg(test)]
 pub(crate) mod tests;
+mod trainer;
 
 pub use batch::BatchSums;
 pub use linear::Readout;
 pub use normal_equations::NormalEquations;
 pub use ridge::{Ridge, Solver};
+pub use lms::{Lms, LmsConfig};
+pub use rls::{Rls, RlsConfig};
 pub use solve::{FitDiagnostics, SolverUsed};
+pub use trainer::{RidgeTrainer, Trainer};
 
 use crate::{Error, Result};
 
