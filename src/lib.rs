@@ -75,7 +75,9 @@ pub use error::{Error, Result};
 pub use fitted_q::*;
 pub use init::WeightDistribution;
 pub use readout::{BatchSums, FitDiagnostics, NormalEquations, Readout, Ridge, Solver, SolverUsed};
-pub use reservoir::{Activation, Candidates, Reservoir, ReservoirConfig, State, WeightStorage};
+pub use reservoir::{
+    Activation, Candidates, Reservoir, ReservoirConfig, State, Topology, WeightStorage,
+};
 
 /// The random number generator resq seeds everywhere: ChaCha8, whose output is specified
 /// and portable across platforms and versions, so "same seed, same result" holds.

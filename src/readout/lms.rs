@@ -226,7 +226,9 @@ mod tests {
         // Independent uniform features: E[x xᵀ] = I/3, condition number 1.
         let (n, m, rows) = (8, 2, 4_000);
         let mut rng = crate::seeded_rng(5);
-        let truth: Vec<f64> = (0..n * m).map(|_| rng.random::<f64>() * 4.0 - 2.0).collect();
+        let truth: Vec<f64> = (0..n * m)
+            .map(|_| rng.random::<f64>() * 4.0 - 2.0)
+            .collect();
         let mut lms = Lms::new(
             n,
             m,

@@ -43,9 +43,9 @@ mod trainer;
 
 pub use batch::BatchSums;
 pub use linear::Readout;
+pub use lms::{Lms, LmsConfig};
 pub use normal_equations::NormalEquations;
 pub use ridge::{Ridge, Solver};
-pub use lms::{Lms, LmsConfig};
 pub use rls::{Rls, RlsConfig};
 pub use solve::{FitDiagnostics, SolverUsed};
 pub use trainer::{RidgeTrainer, Trainer};

@@ -347,7 +347,9 @@ mod tests {
 
     fn random_rows(rows: usize, n: usize, seed: u64) -> Vec<f64> {
         let mut rng = crate::seeded_rng(seed);
-        (0..rows * n).map(|_| rng.random::<f64>() * 2.0 - 1.0).collect()
+        (0..rows * n)
+            .map(|_| rng.random::<f64>() * 2.0 - 1.0)
+            .collect()
     }
 
     #[test]
@@ -401,7 +403,10 @@ mod tests {
     fn intercept_is_the_weight_of_a_constant_input() {
         let (n, rows) = (4, 300);
         let xs = random_rows(rows, n, 2);
-        let ys: Vec<f64> = xs.chunks_exact(n).map(|x| x[1] - 2.0 * x[2] + 3.0).collect();
+        let ys: Vec<f64> = xs
+            .chunks_exact(n)
+            .map(|x| x[1] - 2.0 * x[2] + 3.0)
+            .collect();
         // δ = 1e8: a negligible ridge, so the noise-free fit recovers the intercept.
         let config = RlsConfig {
             delta: 1e8,
@@ -475,7 +480,10 @@ mod tests {
         ));
         assert!(matches!(
             rls.train(&[1.0, f64::NAN], &[1.0]),
-            Err(Error::NotFinite { what: "x", index: 1 })
+            Err(Error::NotFinite {
+                what: "x",
+                index: 1
+            })
         ));
         assert!(matches!(
             rls.train_batch(&[1.0, 2.0, 3.0], &[1.0]),

@@ -18,9 +18,11 @@
 mod kernel;
 #[cfg(feature = "serde")]
 mod serde_impl;
+mod topology;
 mod windows;
 
 pub use kernel::{FAST_TANH_MAX_ABS_ERROR, FAST_TANH_MAX_REL_ERROR, WeightLayout, fast_tanh};
+pub use topology::Topology;
 
 use crate::error::{check_finite, check_len};
 use crate::init::{Csr, Stream, SubStreams, WeightDistribution, random_sparse};
@@ -81,6 +83,7 @@ pub enum WeightStorage {
 /// | `activation` | [`Activation::Tanh`] | — | f in eq. (5) |
 /// | `storage` | [`WeightStorage::Auto`] | — | layout of W for the product |
 /// | `spectral` | [`SpectralMethod::Auto`] | valid method | how ρ(W) is measured |
+/// | `topology` | [`Topology::RandomSparse`] | valid for `units` | W's structure: random sparse, orthogonal, or a deterministic cycle / cycle with jumps / delay line (whose weights replace `spectral_radius`, `density` and `weights`) |
 ///
 /// ```
 /// use resq::ReservoirConfig;
@@ -118,6 +121,9 @@ pub struct ReservoirConfig {
     /// How the spectral radius is measured.
     #[cfg_attr(feature = "serde", serde(default))]
     pub spectral: SpectralMethod,
+    /// Structure of W (configs saved without it load as random sparse).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub topology: Topology,
 }
 
 impl Default for ReservoirConfig {
@@ -148,6 +154,7 @@ impl ReservoirConfig {
             activation: Activation::Tanh,
             storage: WeightStorage::Auto,
             spectral: SpectralMethod::Auto,
+            topology: Topology::RandomSparse,
         }
     }
 
@@ -195,6 +202,7 @@ impl ReservoirConfig {
         self.weights.validate("weights")?;
         self.input_weights.validate("input_weights")?;
         self.bias.validate("bias")?;
+        self.topology.validate(self.units)?;
         self.spectral.validate()
     }
 
@@ -251,6 +259,12 @@ impl ReservoirConfig {
     /// W rescaled to the target radius, and its measured radius.
     fn draw_recurrent(&self, streams: &SubStreams) -> Result<(Csr, f64)> {
         let n = self.units;
+        let structured = self
+            .topology
+            .build(n, self.spectral_radius, streams, self.spectral)?;
+        if let Some(structured) = structured {
+            return Ok(structured);
+        }
         if self.spectral_radius == 0.0 {
             let empty = Csr {
                 rows: n,

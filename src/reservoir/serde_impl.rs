@@ -119,7 +119,9 @@ fn check_radii(
     effective: Option<f64>,
 ) -> Result<(), Error> {
     let target = config.spectral_radius;
-    if target == 0.0 {
+    if !config.topology.follows_spectral_radius() {
+        // A deterministic topology's weights fix ρ; there is no target to compare with.
+    } else if target == 0.0 {
         if w.nnz() != 0 || rho != 0.0 {
             return Err(model(
                 "spectral radius",
