@@ -64,6 +64,7 @@ mod env;
 mod error;
 pub mod fitted_q;
 pub mod init;
+pub mod memory_capacity;
 pub mod metrics;
 pub mod readout;
 pub mod reservoir;

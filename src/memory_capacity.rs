@@ -1,0 +1,342 @@
+//! Short-term memory capacity (Jaeger 2001): how much of its past input a reservoir's
+//! state still holds, summed over delays.
+//!
+//! For an i.i.d. input `u(t)` and each delay k = 1..=K, a linear readout of the state
+//! `x(t)` (which has seen `u(t)`) is trained to output `u(t − k)`;
+//! `MC_k = corr²(ŷ_k(t), u(t − k))` on held-out steps and `MC = Σ_k MC_k`. For n units,
+//! `MC ≤ n` (Jaeger 2001, Prop. 2), reached in the limit by linear reservoirs whose
+//! Krylov vectors `Wʲ w_in` span ℝⁿ (Rodan & Tiňo 2011 for the simple cycle).
+//!
+//! ```
+//! use resq::memory_capacity::{MemoryCapacityConfig, memory_capacity};
+//! use resq::{Activation, ReservoirConfig, Topology};
+//! let ring = ReservoirConfig {
+//!     units: 20,
+//!     inputs: 1,
+//!     leak_rate: 1.0,
+//!     activation: Activation::Identity,
+//!     topology: Topology::SimpleCycle { weight: 0.95 },
+//!     ..ReservoirConfig::paper()
+//! }
+//! .build(&mut resq::seeded_rng(0))?;
+//! let mc = memory_capacity(&ring, &MemoryCapacityConfig { train: 2_000, test: 1_000, ..Default::default() })?;
+//! assert!(mc.total <= 20.0 && mc.total > 15.0, "{}", mc.total);
+//! assert_eq!(mc.per_delay.len(), 40); // K = 2n
+//! # Ok::<(), resq::Error>(())
+//! ```
+
+use crate::error::check_len;
+use crate::{Error, Reservoir, Result};
+use faer::Mat;
+use faer::linalg::solvers::SolveLstsq;
+use rand::RngExt;
+
+/// How [`memory_capacity`] estimates MC.
+///
+/// | field | default | range | meaning |
+/// |---|---|---|---|
+/// | `max_delay` | `None` = 2n | ≥ 1 | K, the largest delay (MC_k of delays beyond 2n is estimation noise for any reservoir) |
+/// | `washout` | 500 | ≥ 0 | steps run before any sample is used (at least K are always skipped, so every target exists) |
+/// | `train` | 10 000 | > n | steps the readouts are fitted on |
+/// | `test` | 5 000 | ≥ 2 | held-out steps MC_k is measured on |
+/// | `ridge` | 1e-10 | ≥ 0, finite | penalty on the readout weights (not the intercept) |
+/// | `amplitude` | 1.0 | > 0, finite | the input is uniform on `[−amplitude, amplitude]` |
+/// | `seed` | 0 | any | seeds the input sequence |
+///
+/// ```
+/// let config = resq::memory_capacity::MemoryCapacityConfig::default();
+/// assert_eq!((config.train, config.test), (10_000, 5_000));
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct MemoryCapacityConfig {
+    /// Largest delay K (`None`: twice the units).
+    pub max_delay: Option<usize>,
+    /// Steps discarded before the first sample.
+    pub washout: usize,
+    /// Training steps.
+    pub train: usize,
+    /// Held-out test steps.
+    pub test: usize,
+    /// Ridge penalty on the readout weights.
+    pub ridge: f64,
+    /// Half-width of the uniform input.
+    pub amplitude: f64,
+    /// Seed of the input sequence.
+    pub seed: u64,
+}
+
+impl Default for MemoryCapacityConfig {
+    fn default() -> Self {
+        MemoryCapacityConfig {
+            max_delay: None,
+            washout: 500,
+            train: 10_000,
+            test: 5_000,
+            ridge: 1e-10,
+            amplitude: 1.0,
+            seed: 0,
+        }
+    }
+}
+
+/// The estimate: one MC_k per delay and their sum.
+///
+/// ```
+/// let mc = resq::memory_capacity::MemoryCapacity { per_delay: vec![1.0, 0.5], total: 1.5 };
+/// assert_eq!(mc.per_delay.iter().sum::<f64>(), mc.total);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct MemoryCapacity {
+    /// `per_delay[k − 1]` = MC_k, each in [0, 1].
+    pub per_delay: Vec<f64>,
+    /// Σ_k MC_k.
+    pub total: f64,
+}
+
+/// The memory capacity of a one-input `reservoir`, estimated with `config`.
+///
+/// # Estimator
+/// One input sequence `u ~ U(−a, a)` i.i.d. drives the reservoir from the zero state; the
+/// first `max(washout, K)` steps are discarded, the next `train` steps fit all K readouts
+/// at once (ordinary least squares with an intercept, by a QR factorization of the
+/// state matrix — not the normal equations, whose squared condition number would cost
+/// linear reservoirs most of their capacity), and MC_k is the squared correlation on the
+/// following `test` steps.
+///
+/// # Bias
+/// Out-of-sample correlations are biased low by the readout's estimation error (≈ n /
+/// `train` of each MC_k) and, summed over K delays, high by ≈ K / `test` of noise. For
+/// linear reservoirs the bias that dominates is numerical: states are near-collinear
+/// (the Krylov vectors `Wʲ w_in` decay like ρʲ), so the delays whose share of the state
+/// falls below rounding are lost and the naive estimate falls below n (Ballarin, Grigoryeva
+/// & Ortega 2023, arXiv:2305.01457). The QR fit and a tiny ridge keep that loss small for
+/// ρ ≲ 0.95 at n = 100; it grows as ρ → 1 and with n.
+///
+/// Cost: O((washout + train + test) · (step + n K)) plus the QR, O(train · n²).
+///
+/// # Errors
+/// [`Error::DimensionMismatch`] if the reservoir has more than one input;
+/// [`Error::InvalidParameter`] naming the first bad field of `config` (`train` must
+/// exceed the units so that the fit is determined).
+///
+/// ```
+/// use resq::memory_capacity::{MemoryCapacityConfig, memory_capacity};
+/// let r = resq::ReservoirConfig { units: 10, inputs: 2, ..resq::ReservoirConfig::paper() }
+///     .build(&mut resq::seeded_rng(0))?;
+/// assert!(memory_capacity(&r, &MemoryCapacityConfig::default()).is_err()); // 2 inputs
+/// # Ok::<(), resq::Error>(())
+/// ```
+pub fn memory_capacity(
+    reservoir: &Reservoir,
+    config: &MemoryCapacityConfig,
+) -> Result<MemoryCapacity> {
+    check_len("reservoir inputs", 1, reservoir.inputs())?;
+    let n = reservoir.units();
+    let delays = config.max_delay.unwrap_or(2 * n);
+    validate(config, n, delays)?;
+    let skip = config.washout.max(delays);
+    let steps = skip + config.train + config.test;
+    let mut rng = crate::seeded_rng(config.seed);
+    let a = config.amplitude;
+    let input: Vec<f64> = (0..steps)
+        .map(|_| a * (2.0 * rng.random::<f64>() - 1.0))
+        .collect();
+    let states = reservoir.run(&input)?;
+    let state = |t: usize| &states[t * n..(t + 1) * n];
+
+    // [states, 1] over the training steps, with √ridge·I rows below (no penalty on the
+    // intercept column); targets u(t − k) in the columns.
+    let (train, penalty) = (config.train, config.ridge.sqrt());
+    let rows = train + if config.ridge > 0.0 { n } else { 0 };
+    let design = Mat::<f64>::from_fn(rows, n + 1, |i, j| match (i < train, j < n) {
+        (true, true) => state(skip + i)[j],
+        (true, false) => 1.0,
+        (false, true) if i - train == j => penalty,
+        (false, _) => 0.0,
+    });
+    let targets = Mat::<f64>::from_fn(rows, delays, |i, k| {
+        if i < train {
+            input[skip + i - (k + 1)]
+        } else {
+            0.0
+        }
+    });
+    let weights = design.qr().solve_lstsq(&targets);
+
+    let test_start = skip + train;
+    let mut per_delay = Vec::with_capacity(delays);
+    let mut predicted = vec![0.0; config.test];
+    for k in 0..delays {
+        for (i, p) in predicted.iter_mut().enumerate() {
+            let x = state(test_start + i);
+            *p = weights[(n, k)] + (0..n).map(|j| weights[(j, k)] * x[j]).sum::<f64>();
+        }
+        let target = &input[test_start - (k + 1)..test_start - (k + 1) + config.test];
+        per_delay.push(squared_correlation(&predicted, target));
+    }
+    let total = per_delay.iter().sum();
+    Ok(MemoryCapacity { per_delay, total })
+}
+
+fn validate(config: &MemoryCapacityConfig, units: usize, delays: usize) -> Result<()> {
+    let invalid = |name, value: String, expected| {
+        Err(Error::InvalidParameter {
+            name,
+            value,
+            expected,
+        })
+    };
+    if delays == 0 {
+        return invalid("max_delay", "0".into(), ">= 1");
+    }
+    if config.train <= units {
+        return invalid(
+            "train",
+            config.train.to_string(),
+            "more steps than reservoir units",
+        );
+    }
+    if config.test < 2 {
+        return invalid("test", config.test.to_string(), ">= 2");
+    }
+    if !(config.ridge.is_finite() && config.ridge >= 0.0) {
+        return invalid("ridge", config.ridge.to_string(), "finite and >= 0");
+    }
+    if !(config.amplitude.is_finite() && config.amplitude > 0.0) {
+        return invalid("amplitude", config.amplitude.to_string(), "finite and > 0");
+    }
+    Ok(())
+}
+
+/// corr²(a, b); 0 when either is constant.
+fn squared_correlation(a: &[f64], b: &[f64]) -> f64 {
+    let len = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / len, b.iter().sum::<f64>() / len);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (&x, &y) in a.iter().zip(b) {
+        let (dx, dy) = (x - ma, y - mb);
+        sab += dx * dy;
+        saa += dx * dx;
+        sbb += dy * dy;
+    }
+    if saa == 0.0 || sbb == 0.0 {
+        0.0
+    } else {
+        (sab * sab / (saa * sbb)).min(1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Activation, ReservoirConfig, Topology};
+
+    fn reservoir(units: usize, activation: Activation, topology: Topology) -> Reservoir {
+        ReservoirConfig {
+            units,
+            inputs: 1,
+            leak_rate: 1.0,
+            activation,
+            topology,
+            input_weights: crate::init::WeightDistribution::Discrete {
+                values: vec![-0.5, 0.5],
+                probabilities: vec![0.5, 0.5],
+            },
+            ..ReservoirConfig::paper()
+        }
+        .build(&mut crate::seeded_rng(4))
+        .unwrap()
+    }
+
+    fn quick() -> MemoryCapacityConfig {
+        MemoryCapacityConfig {
+            train: 4_000,
+            test: 2_000,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn one_linear_unit_has_the_closed_form_capacity() {
+        // x(t) = r x(t−1) + v u(t): corr²(x(t), u(t−k)) = r^(2k) (1 − r²), Σ_k≥1 = r².
+        let r = 0.8;
+        let unit = reservoir(1, Activation::Identity, Topology::SimpleCycle { weight: r });
+        let config = MemoryCapacityConfig {
+            train: 20_000,
+            test: 20_000,
+            max_delay: Some(30),
+            ..Default::default()
+        };
+        let mc = memory_capacity(&unit, &config).unwrap();
+        for (k, &m) in mc.per_delay.iter().take(5).enumerate() {
+            let exact = r.powi(2 * (k as i32 + 1)) * (1.0 - r * r);
+            assert!(
+                (m - exact).abs() < 0.02,
+                "MC_{} = {m}, exact {exact}",
+                k + 1
+            );
+        }
+        assert!((mc.total - r * r).abs() < 0.03, "{}", mc.total);
+    }
+
+    #[test]
+    fn capacity_is_at_most_the_units_and_a_linear_cycle_comes_close() {
+        let n = 40;
+        let cycle = reservoir(
+            n,
+            Activation::Identity,
+            Topology::SimpleCycle { weight: 0.9 },
+        );
+        let random_tanh = reservoir(n, Activation::Tanh, Topology::RandomSparse);
+        let cycle_mc = memory_capacity(&cycle, &quick()).unwrap();
+        let tanh_mc = memory_capacity(&random_tanh, &quick()).unwrap();
+        for mc in [&cycle_mc, &tanh_mc] {
+            assert!(mc.total <= n as f64, "{}", mc.total);
+            assert!(mc.per_delay.iter().all(|&m| (0.0..=1.0).contains(&m)));
+        }
+        assert!(cycle_mc.total > 0.9 * n as f64, "{}", cycle_mc.total);
+        // The nonlinear random reservoir forgets faster (a control for the estimator).
+        assert!(tanh_mc.total < cycle_mc.total - 5.0, "{}", tanh_mc.total);
+    }
+
+    #[test]
+    fn bad_configs_are_typed_errors() {
+        let r = reservoir(10, Activation::Tanh, Topology::RandomSparse);
+        for (config, name) in [
+            (
+                MemoryCapacityConfig {
+                    train: 10,
+                    ..quick()
+                },
+                "train",
+            ),
+            (
+                MemoryCapacityConfig {
+                    max_delay: Some(0),
+                    ..quick()
+                },
+                "max_delay",
+            ),
+            (
+                MemoryCapacityConfig {
+                    ridge: -1.0,
+                    ..quick()
+                },
+                "ridge",
+            ),
+            (
+                MemoryCapacityConfig {
+                    amplitude: 0.0,
+                    ..quick()
+                },
+                "amplitude",
+            ),
+        ] {
+            assert!(matches!(
+                memory_capacity(&r, &config),
+                Err(Error::InvalidParameter { name: got, .. }) if got == name
+            ));
+        }
+    }
+}
