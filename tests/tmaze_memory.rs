@@ -6,6 +6,8 @@
 mod common;
 
 use common::CuedTMaze;
+use resq::fitted_q::Critic;
+use resq::readout::RlsConfig;
 use resq::{EpsilonSchedule, FittedQ, FittedQConfig, ReservoirConfig};
 
 const LENGTH: usize = 6;
@@ -74,5 +76,41 @@ fn reservoir_critic_remembers_the_cue_and_memoryless_does_not() {
     assert!(
         memoryless_both <= 0.6,
         "memoryless greedy success {memoryless_both}"
+    );
+}
+
+/// The same task with a recursive-least-squares critic: every labelled sample is absorbed
+/// once at the next refit, and forgetting (memory ≈ 1 / (1 − λ) = 5 000 samples, about
+/// the batch critic's 6 000-decision window) replaces the window.
+#[test]
+fn rls_critic_remembers_the_cue() {
+    let rls = |seed| {
+        let mut env = CuedTMaze::new(LENGTH);
+        let config = FittedQConfig {
+            critic: Critic::Rls(RlsConfig {
+                forgetting: 1.0 - 1.0 / 5_000.0,
+                delta: 1e4,
+                fit_intercept: true,
+            }),
+            ..config(0.9, seed)
+        };
+        let mut agent = FittedQ::new(config, &env).unwrap();
+        agent.run(&mut env, 16_000, &mut ()).unwrap();
+        let mut rate = |cue| {
+            env.forced_cue = Some(cue);
+            let eval = agent
+                .policy()
+                .evaluate(&mut env, 50, &mut resq::seeded_rng(1000 + seed))
+                .unwrap();
+            eval.success_rate()
+        };
+        (rate(1), rate(-1))
+    };
+    let per_seed: Vec<_> = (0..4).map(rls).collect();
+    let mean = per_seed.iter().map(|r| r.0 + r.1).sum::<f64>() / (2.0 * per_seed.len() as f64);
+    eprintln!("rls per seed {per_seed:?}, mean {mean}");
+    assert!(
+        per_seed.iter().all(|&(l, r)| l >= 0.9 && r >= 0.9),
+        "RLS critic greedy success per seed {per_seed:?}"
     );
 }

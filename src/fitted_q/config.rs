@@ -1,6 +1,6 @@
 //! The agent's configuration: [`FittedQConfig`] and [`ActionEncoding`].
 
-use super::{AbsorbingReward, EpsilonSchedule, RewardExtension, WindowEviction};
+use super::{AbsorbingReward, Critic, EpsilonSchedule, RewardExtension, WindowEviction};
 use crate::{ActionMask, Error, ReservoirConfig, Result, Ridge, Solver};
 
 /// How discrete actions enter the reservoir as inputs.
@@ -135,6 +135,7 @@ impl ActionEncoding {
 /// | `rebuild_every` | 100 | ≥ 0 | when expired samples are removed by rank-k products (`SampleLowMemory`, or `Sample` without bins), refits between exact rebuilds of the accumulator from the window (0 = never); kept sums need none |
 /// | `seed` | 0 | any | seeds the reservoir, the exploration and the environment streams |
 /// | `refit_threads` | 1 | ≥ 1 | threads of each refit's matrix products ([`NormalEquations::with_threads`](crate::NormalEquations::with_threads)); results are reproducible for a given value |
+/// | `critic` | [`Critic::Batch`] | valid learner config | batch ridge on the window (the paper), or an online RLS / LMS readout that replaces the window by forgetting |
 ///
 /// The paper fits by plain least squares (λ = 0). Early refits have fewer samples than
 /// the 401 unknowns, so the default adds a negligible ridge (1e-4 against Gram diagonals
@@ -180,6 +181,9 @@ pub struct FittedQConfig {
     /// share the cores).
     #[cfg_attr(feature = "serde", serde(default = "one_thread"))]
     pub refit_threads: usize,
+    /// The readout learner (configs saved without it load as [`Critic::Batch`]).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub critic: Critic,
 }
 
 #[cfg(feature = "serde")]
@@ -219,6 +223,7 @@ impl FittedQConfig {
             rebuild_every: 100,
             seed: 0,
             refit_threads: 1,
+            critic: Critic::Batch,
         }
     }
 
@@ -236,6 +241,7 @@ impl FittedQConfig {
         self.reservoir.validate()?;
         self.ridge.validate()?;
         self.actions.validate()?;
+        self.critic.validate()?;
         if !(0.0..=1.0).contains(&self.discount) {
             return Err(Error::InvalidParameter {
                 name: "discount",

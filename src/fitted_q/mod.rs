@@ -14,6 +14,7 @@
 //!    O(new · n²) per refit, not O(window · n²)).
 
 mod config;
+mod critic;
 mod doc_support;
 mod observe;
 mod policy;
@@ -26,6 +27,7 @@ use std::time::Instant;
 use rand::SeedableRng;
 
 pub use config::{ActionEncoding, FittedQConfig, MAX_WINDOW_BATCHES};
+pub use critic::Critic;
 #[doc(hidden)]
 pub use doc_support::{DocCorridor, doc_agent};
 pub use observe::{
@@ -36,6 +38,7 @@ pub use policy::{Evaluation, Policy, TrainedAgent};
 pub use samples::{AbsorbingReward, RewardExtension, WindowEviction, h_step_returns};
 pub use schedule::EpsilonSchedule;
 
+use critic::OnlineCritic;
 use policy::{Scratch, check_env_fits, env_error};
 use samples::{EpisodeBuffer, SampleWindow};
 
@@ -65,6 +68,9 @@ pub struct FittedQ {
     reservoir: Reservoir,
     readout: Readout,
     accumulator: NormalEquations,
+    /// The RLS / LMS learner when the critic is online (then the window only buffers
+    /// samples until the next refit).
+    online: Option<OnlineCritic>,
     window: SampleWindow,
     episode: EpisodeBuffer,
     state: State,
@@ -122,6 +128,7 @@ impl FittedQ {
         Ok(FittedQ {
             readout: Readout::zeros(units, 1),
             accumulator: NormalEquations::new(units, 1)?.with_threads(config.refit_threads)?,
+            online: OnlineCritic::new(&config.critic, units)?,
             window: SampleWindow::new(units, config.eviction, config.window, config.retrain_every),
             episode: EpisodeBuffer::default(),
             state: reservoir.zero_state(),
@@ -228,7 +235,8 @@ impl FittedQ {
         self.window.kept_sums_bytes()
     }
 
-    /// Labelled samples currently in the window.
+    /// Labelled samples currently in the window (with an online [`Critic`], those
+    /// waiting for the next refit: the learner keeps no window).
     ///
     /// ```
     /// # let (agent, _) = resq::fitted_q::doc_agent();
@@ -420,7 +428,11 @@ impl FittedQ {
     /// # Errors
     ///
     /// Solver errors (e.g. [`Error::Singular`](crate::Error::Singular) with a Cholesky-only ridge and too few
-    /// samples); the previous readout then stays in force.
+    /// samples); the previous readout then stays in force. With an online
+    /// [`Critic`], the learner's errors (e.g.
+    /// [`Error::NotPositiveDefinite`](crate::Error::NotPositiveDefinite) from RLS): the
+    /// samples absorbed before the failure stay absorbed, the rest of this refit's are
+    /// dropped, and the previous readout stays in force.
     ///
     /// ```
     /// # let (mut agent, _) = resq::fitted_q::doc_agent();
@@ -431,6 +443,9 @@ impl FittedQ {
         let started = Instant::now();
         let added = self.window.pending();
         let new_sample_mse = self.previous_readout_mse();
+        if self.online.is_some() {
+            return self.refit_online(observer, started, added, new_sample_mse);
+        }
         let before = self.window.len();
         self.window
             .sync(&mut self.accumulator, self.decisions, self.config.window)?;
@@ -448,6 +463,44 @@ impl FittedQ {
             samples: self.window.len(),
             added,
             removed,
+            new_sample_mse,
+            elapsed: started.elapsed(),
+        }))
+    }
+
+    /// [`refit`](Self::refit) for an online critic: the pending samples are absorbed one
+    /// by one and dropped; the readout becomes the learner's current one.
+    fn refit_online<O: Observer + ?Sized>(
+        &mut self,
+        observer: &mut O,
+        started: Instant,
+        added: usize,
+        new_sample_mse: f64,
+    ) -> Result<ControlFlow<()>> {
+        let Some(online) = self.online.as_mut() else {
+            return Ok(ControlFlow::Continue(()));
+        };
+        let row = &mut self.rows;
+        row.resize(self.reservoir.units(), 0.0);
+        let trainer = online.trainer();
+        let absorbed = self.window.drain_pending(|state, target| {
+            for (dst, &src) in row.iter_mut().zip(state) {
+                *dst = f64::from(src);
+            }
+            trainer.train(row, &[target])
+        });
+        self.refits += 1;
+        let readout = online.readout();
+        absorbed?;
+        if online.samples() == 0 {
+            return Ok(ControlFlow::Continue(()));
+        }
+        self.readout = readout?;
+        Ok(observer.refit_done(&RefitReport {
+            decision: self.decisions,
+            samples: online.samples() as usize,
+            added,
+            removed: 0,
             new_sample_mse,
             elapsed: started.elapsed(),
         }))

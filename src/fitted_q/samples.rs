@@ -485,6 +485,25 @@ impl SampleWindow {
         Ok(())
     }
 
+    /// Hands every pending row to `absorb`, in order, then drops all samples (an online
+    /// critic keeps no window). The rows are dropped even if `absorb` fails.
+    pub(crate) fn drain_pending(
+        &mut self,
+        mut absorb: impl FnMut(&[f32], f64) -> Result<()>,
+    ) -> Result<()> {
+        let end = self.targets.len();
+        let result = (self.accumulated..end).try_for_each(|i| {
+            absorb(
+                &self.states[i * self.units..(i + 1) * self.units],
+                self.targets[i],
+            )
+        });
+        self.head = end;
+        self.accumulated = end;
+        self.compact();
+        result
+    }
+
     /// Rebuilds `acc` from the live samples alone: bounds the rounding drift that removals
     /// by rank-k products leave (the product of the removed rows does not round like the
     /// products they were added in). Kept sums (bins, batches) cancel to ε² when they

@@ -403,3 +403,36 @@ mod tests {
         }
     }
 }
+
+#[cfg(all(test, feature = "serde"))]
+mod serde_tests {
+    use super::*;
+    use crate::ReservoirConfig;
+
+    #[test]
+    fn deterministic_reservoirs_round_trip() {
+        for topology in [
+            Topology::SimpleCycle { weight: 0.9 },
+            Topology::DelayLine { weight: 0.9 },
+            Topology::CycleWithJumps {
+                cycle_weight: 0.8,
+                jump_weight: 0.4,
+                jump: 3,
+            },
+            Topology::Orthogonal,
+        ] {
+            let r = ReservoirConfig {
+                units: 12,
+                inputs: 1,
+                topology,
+                ..ReservoirConfig::paper()
+            }
+            .build(&mut crate::seeded_rng(0))
+            .unwrap();
+            let text = serde_json::to_string(&r).unwrap();
+            let back: crate::Reservoir = serde_json::from_str(&text).unwrap();
+            assert_eq!(back.weights_dense(), r.weights_dense());
+            assert_eq!(back.spectral_radius(), r.spectral_radius());
+        }
+    }
+}
