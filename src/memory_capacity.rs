@@ -25,7 +25,7 @@
 //! # Ok::<(), resq::Error>(())
 //! ```
 
-use crate::error::check_len;
+use crate::error::{check_finite, check_len};
 use crate::{Error, Reservoir, Result};
 use faer::Mat;
 use faer::linalg::solvers::SolveLstsq;
@@ -117,6 +117,8 @@ pub struct MemoryCapacity {
 ///
 /// # Errors
 /// [`Error::DimensionMismatch`] if the reservoir has more than one input;
+/// [`Error::NotFinite`] (`"reservoir states"`) if the states overflow (a linear
+/// reservoir with ρ(W) > 1 diverges);
 /// [`Error::InvalidParameter`] naming the first bad field of `config` (`train` must
 /// exceed the units so that the fit is determined).
 ///
@@ -143,6 +145,8 @@ pub fn memory_capacity(
         .map(|_| a * (2.0 * rng.random::<f64>() - 1.0))
         .collect();
     let states = reservoir.run(&input)?;
+    // A diverging (linear, ρ > 1) reservoir overflows; its states carry no estimate.
+    check_finite("reservoir states", &states)?;
     let state = |t: usize| &states[t * n..(t + 1) * n];
 
     // [states, 1] over the training steps, with √ridge·I rows below (no penalty on the
@@ -298,6 +302,22 @@ mod tests {
         assert!(cycle_mc.total > 0.9 * n as f64, "{}", cycle_mc.total);
         // The nonlinear random reservoir forgets faster (a control for the estimator).
         assert!(tanh_mc.total < cycle_mc.total - 5.0, "{}", tanh_mc.total);
+    }
+
+    #[test]
+    fn a_diverging_reservoir_is_an_error_not_a_capacity() {
+        let unstable = reservoir(
+            5,
+            Activation::Identity,
+            Topology::SimpleCycle { weight: 1.5 },
+        );
+        assert!(matches!(
+            memory_capacity(&unstable, &quick()),
+            Err(Error::NotFinite {
+                what: "reservoir states",
+                ..
+            })
+        ));
     }
 
     #[test]

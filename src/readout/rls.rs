@@ -211,50 +211,72 @@ impl Rls {
     /// Applies the pending downdate to P̃ and computes `k = P x` (x = `self.x`), in one
     /// pass over the triangle. Afterwards nothing is pending.
     fn settle_and_multiply(&mut self) {
-        let (x, u, k, s) = (&self.x, &self.u, &mut self.k, self.scale);
-        k.fill(0.0);
-        for i in 0..self.dim {
-            let start = diagonal_index(i) - i;
-            let (row, diagonal) = self.p[start..=start + i].split_at_mut(i);
-            let (ui, xi) = (u[i], x[i]);
-            let (k_lower, k_rest) = k.split_at_mut(i);
-            let mut lanes = [0.0f64; 4];
-            let mut row_chunks = row.chunks_exact_mut(4);
-            let mut u_chunks = u[..i].chunks_exact(4);
-            let mut x_chunks = x[..i].chunks_exact(4);
-            let mut k_chunks = k_lower.chunks_exact_mut(4);
-            for (((p4, u4), x4), k4) in (&mut row_chunks)
-                .zip(&mut u_chunks)
-                .zip(&mut x_chunks)
-                .zip(&mut k_chunks)
-            {
-                for l in 0..4 {
-                    let v = (p4[l] - ui * u4[l]) * s;
-                    p4[l] = v;
-                    lanes[l] += v * x4[l];
-                    k4[l] += v * xi;
-                }
-            }
-            let mut tail = 0.0;
-            for (((p1, &u1), &x1), k1) in row_chunks
-                .into_remainder()
-                .iter_mut()
-                .zip(u_chunks.remainder())
-                .zip(x_chunks.remainder())
-                .zip(k_chunks.into_remainder())
-            {
-                let v = (*p1 - ui * u1) * s;
-                *p1 = v;
-                tail += v * x1;
-                *k1 += v * xi;
-            }
-            let d = (diagonal[0] - ui * ui) * s;
-            diagonal[0] = d;
-            k_rest[0] += (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]) + tail + d * xi;
-        }
+        settle_and_multiply(&mut self.p, &self.u, &self.x, &mut self.k, self.scale);
         self.u.fill(0.0);
         self.scale = 1.0;
     }
+}
+
+crate::simd::simd_dispatch! {
+    /// `P̃ ← (P̃ − u uᵀ) · s` on the packed lower triangle and `k = P̃ x` with the new
+    /// values, row by row: entry (i, j < i) adds to k_i (a dot product) and k_j (an axpy),
+    /// so each entry is loaded and stored once. Multiply–adds fused through
+    /// `f64::mul_add` (correctly rounded everywhere), in a fixed order: the same bits on
+    /// every instruction set.
+    fn settle_and_multiply(p: &mut [f64], u: &[f64], x: &[f64], k: &mut [f64], s: f64)
+        => settle_and_multiply_portable;
+}
+
+#[inline(always)]
+fn settle_and_multiply_portable(p: &mut [f64], u: &[f64], x: &[f64], k: &mut [f64], s: f64) {
+    const LANES: usize = 16;
+    k.fill(0.0);
+    let mut start = 0;
+    for i in 0..x.len() {
+        let (row, diagonal) = p[start..=start + i].split_at_mut(i);
+        start += i + 1;
+        let (ui, xi) = (u[i], x[i]);
+        let (k_lower, k_rest) = k.split_at_mut(i);
+        let (p_chunks, p_tail) = row.as_chunks_mut::<LANES>();
+        let (u_chunks, u_tail) = u[..i].as_chunks::<LANES>();
+        let (x_chunks, x_tail) = x[..i].as_chunks::<LANES>();
+        let (k_chunks, k_tail) = k_lower.as_chunks_mut::<LANES>();
+        let mut lanes = [0.0f64; LANES];
+        for (((p16, u16), x16), k16) in p_chunks
+            .iter_mut()
+            .zip(u_chunks)
+            .zip(x_chunks)
+            .zip(k_chunks)
+        {
+            for l in 0..LANES {
+                let v = (-ui).mul_add(u16[l], p16[l]) * s;
+                p16[l] = v;
+                lanes[l] = v.mul_add(x16[l], lanes[l]);
+                k16[l] = v.mul_add(xi, k16[l]);
+            }
+        }
+        let mut tail = 0.0;
+        for (((p1, &u1), &x1), k1) in p_tail.iter_mut().zip(u_tail).zip(x_tail).zip(k_tail) {
+            let v = (-ui).mul_add(u1, *p1) * s;
+            *p1 = v;
+            tail = v.mul_add(x1, tail);
+            *k1 = v.mul_add(xi, *k1);
+        }
+        let d = (-ui).mul_add(ui, diagonal[0]) * s;
+        diagonal[0] = d;
+        k_rest[0] += d.mul_add(xi, sum_lanes(&lanes) + tail);
+    }
+}
+
+/// The fixed-order sum of the running sums. Out of line, like `simd::combine`: inlined,
+/// its cross-lane pattern stops LLVM from keeping the sums in vector registers.
+#[inline(never)]
+fn sum_lanes(lanes: &[f64; 16]) -> f64 {
+    let mut half = [0.0; 8];
+    for l in 0..8 {
+        half[l] = lanes[l] + lanes[l + 8];
+    }
+    ((half[0] + half[4]) + (half[1] + half[5])) + ((half[2] + half[6]) + (half[3] + half[7]))
 }
 
 /// Index of entry (i, i) in the row-packed lower triangle.

@@ -14,7 +14,7 @@ use rand_distr::{Distribution, StandardNormal};
 /// | `RandomSparse` | random pattern of density `density`, values from `weights`, rescaled | `spectral_radius` (measured, then rescaled) | ≈ density · n | as documented on [`ReservoirConfig`](super::ReservoirConfig) |
 /// | `Orthogonal` | `spectral_radius · Q`, Q from the QR factorization of an n × n standard Gaussian matrix (Q's columns sign-fixed so diag(R) > 0: Haar-distributed) | `spectral_radius` exactly (all eigenvalues on that circle) | n (dense) | `spectral_radius` scales; the others are ignored |
 /// | `SimpleCycle { weight }` | `W[i+1][i] = W[0][n−1] = weight`: a ring | `|weight|` exactly | 1 | ignored: W is deterministic given `weight` |
-/// | `CycleWithJumps { cycle_weight, jump_weight, jump }` | the ring with `cycle_weight`, plus bidirectional jumps `k ↔ k + jump` for k = 0, jump, 2·jump, … (and `n − jump ↔ 0` when jump divides n) with `jump_weight` | measured | 1 to 3 | ignored |
+/// | `CycleWithJumps { cycle_weight, jump_weight, jump }` | the ring with `cycle_weight`, plus bidirectional jumps `k ↔ k + jump` for k = 0, jump, 2·jump, … (and `n − jump ↔ 0` when jump divides n) with `jump_weight` | measured (dense eigenvalues up to 1 000 units, else `spectral`) | 1 to 3 | ignored |
 /// | `DelayLine { weight }` | `W[i+1][i] = weight`: a chain | 0 (nilpotent) | 1 (row 0 empty) | ignored |
 ///
 /// The three deterministic topologies are those of Rodan & Tiňo, "Minimum complexity
@@ -172,13 +172,23 @@ impl Topology {
                     .into_iter()
                     .flat_map(|(a, b)| [(a, b, jump_weight), (b, a, jump_weight)]);
                 let w = from_entries(n, ring(cycle_weight).chain(both_ways));
-                let rho = measure_radius(&w, 0.0, method)?;
+                // Its eigenvalues crowd a circle, where restarted Arnoldi converges
+                // slowly: the dense solver up to a size where it is cheap.
+                let rho = if n <= DENSE_RADIUS_UNITS {
+                    crate::spectral::dense_radius(n, &w.to_dense(), 0.0)?
+                } else {
+                    measure_radius(&w, 0.0, method)?
+                };
                 (w, rho)
             }
         };
         Ok(Some(built))
     }
 }
+
+/// Up to this many units the cycle with jumps' radius comes from the dense eigenvalue
+/// solver (O(n³), ≈ 0.1 s at 1 000 units).
+const DENSE_RADIUS_UNITS: usize = 1_000;
 
 /// A Haar-random orthogonal n × n matrix, row-major: Q of the QR factorization of a
 /// standard Gaussian matrix (drawn column by column from the `Values` stream), each

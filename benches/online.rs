@@ -1,0 +1,92 @@
+//! Online readouts at the paper's size: one update at n = 400 features (+ intercept),
+//! 1 output, against the cost of one symmetric rank-1 update of a 401 × 401 matrix by
+//! faer (the floor for any O(n²) RLS update) and a whole-matrix rank-1 update.
+//! ReservoirPy's RLS update is measured by `scripts/rls_reservoirpy.py` in the same
+//! session.
+//!
+//! Run: `cargo bench --bench online -- --warm-up-time 1 --measurement-time 3`
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use faer::linalg::matmul::{matmul, triangular};
+use faer::{Accum, Mat, Par};
+use rand::RngExt;
+use resq::readout::{Lms, LmsConfig, Rls, RlsConfig, Trainer};
+use std::hint::black_box;
+
+const N: usize = 400;
+/// Distinct input rows cycled through (so the inputs do not repeat within a cache line of
+/// iterations, and P stays well conditioned).
+const ROWS: usize = 1_024;
+
+fn rows(seed: u64) -> (Vec<f64>, Vec<f64>) {
+    let mut rng = resq::seeded_rng(seed);
+    let xs = (0..ROWS * N).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let ys = (0..ROWS).map(|_| rng.random_range(-1.0..1.0)).collect();
+    (xs, ys)
+}
+
+fn updates(c: &mut Criterion) {
+    let (xs, ys) = rows(1);
+    let mut group = c.benchmark_group("online");
+
+    let config = RlsConfig {
+        forgetting: 0.999,
+        ..RlsConfig::default()
+    };
+    let mut rls = Rls::new(N, 1, config).unwrap();
+    let mut t = 0;
+    group.bench_function("rls_update/n400_1out", |b| {
+        b.iter(|| {
+            let i = t % ROWS;
+            t += 1;
+            rls.train(black_box(&xs[i * N..(i + 1) * N]), &ys[i..=i])
+                .unwrap();
+        })
+    });
+
+    let mut lms = Lms::new(N, 1, LmsConfig::default()).unwrap();
+    let mut t = 0;
+    group.bench_function("nlms_update/n400_1out", |b| {
+        b.iter(|| {
+            let i = t % ROWS;
+            t += 1;
+            lms.train(black_box(&xs[i * N..(i + 1) * N]), &ys[i..=i])
+                .unwrap();
+        })
+    });
+
+    let m = N + 1;
+    let mut p = Mat::<f64>::identity(m, m);
+    let u = Mat::<f64>::from_fn(m, 1, |i, _| xs[i % N] * 1e-3);
+    group.bench_function("faer_symmetric_rank1/401", |b| {
+        b.iter(|| {
+            triangular::matmul(
+                p.as_mut(),
+                triangular::BlockStructure::TriangularLower,
+                Accum::Add,
+                black_box(u.as_ref()),
+                triangular::BlockStructure::Rectangular,
+                u.transpose(),
+                triangular::BlockStructure::Rectangular,
+                -1e-6,
+                Par::Seq,
+            );
+        })
+    });
+    group.bench_function("faer_full_rank1/401", |b| {
+        b.iter(|| {
+            matmul(
+                p.as_mut(),
+                Accum::Add,
+                black_box(u.as_ref()),
+                u.transpose(),
+                -1e-6,
+                Par::Seq,
+            );
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, updates);
+criterion_main!(benches);
