@@ -2,7 +2,7 @@
 //! 1 output, against the cost of one symmetric rank-1 update of a 401 × 401 matrix by
 //! faer (the floor for any O(n²) RLS update) and a whole-matrix rank-1 update.
 //! ReservoirPy's RLS update is measured by `scripts/rls_reservoirpy.py` in the same
-//! session.
+//! session. Also one reservoir step per [`Topology`](resq::Topology) at n = 400.
 //!
 //! Run: `cargo bench --bench online -- --warm-up-time 1 --measurement-time 3`
 
@@ -88,5 +88,42 @@ fn updates(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, updates);
+/// One reservoir step at n = 400 per topology: the cycle and the delay line (one
+/// non-zero per row) against the paper's random 10 % W on the same kernels.
+fn topology_steps(c: &mut Criterion) {
+    use resq::{ReservoirConfig, Topology};
+    let mut group = c.benchmark_group("topology_step");
+    let topologies = [
+        ("random_10pct", Topology::RandomSparse),
+        ("simple_cycle", Topology::SimpleCycle { weight: 0.9 }),
+        ("delay_line", Topology::DelayLine { weight: 0.9 }),
+        (
+            "cycle_jumps_l10",
+            Topology::CycleWithJumps {
+                cycle_weight: 0.9,
+                jump_weight: 0.1,
+                jump: 10,
+            },
+        ),
+        ("orthogonal", Topology::Orthogonal),
+    ];
+    for (name, topology) in topologies {
+        let reservoir = ReservoirConfig {
+            units: N,
+            inputs: 1,
+            topology,
+            ..ReservoirConfig::paper()
+        }
+        .build(&mut resq::seeded_rng(0))
+        .unwrap();
+        let mut state = reservoir.zero_state();
+        let id = format!("n400/{name}/{:?}", reservoir.layout());
+        group.bench_function(id, |b| {
+            b.iter(|| reservoir.step(&mut state, black_box(&[0.5])).unwrap())
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, updates, topology_steps);
 criterion_main!(benches);
