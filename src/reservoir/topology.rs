@@ -165,7 +165,7 @@ impl Topology {
                     .filter(|k| k + jump < n)
                     .map(|k| (k, k + jump))
                     .collect();
-                if n % jump == 0 && n - jump != jump {
+                if n.is_multiple_of(jump) && n - jump != jump {
                     jumps.push((0, n - jump));
                 }
                 let both_ways = jumps
