@@ -124,7 +124,7 @@ pub struct MemoryCapacity {
 ///
 /// ```
 /// use resq::memory_capacity::{MemoryCapacityConfig, memory_capacity};
-/// let r = resq::ReservoirConfig { units: 10, inputs: 2, ..resq::ReservoirConfig::paper() }
+/// let r = resq::ReservoirConfig { units: 30, inputs: 2, ..resq::ReservoirConfig::paper() }
 ///     .build(&mut resq::seeded_rng(0))?;
 /// assert!(memory_capacity(&r, &MemoryCapacityConfig::default()).is_err()); // 2 inputs
 /// # Ok::<(), resq::Error>(())

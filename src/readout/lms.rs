@@ -91,7 +91,7 @@ impl LmsConfig {
 /// ```
 /// use resq::readout::{Lms, LmsConfig, Trainer};
 /// let mut lms = Lms::new(1, 1, LmsConfig::default())?;
-/// for t in 0..200 {
+/// for t in 0..3_000 {
 ///     let x = (t % 10) as f64 / 10.0;
 ///     lms.train(&[x], &[3.0 * x - 1.0])?;
 /// }
