@@ -219,8 +219,8 @@ impl Rls {
 
 crate::simd::simd_dispatch! {
     /// `P̃ ← (P̃ − u uᵀ) · s` on the packed lower triangle and `k = P̃ x` with the new
-    /// values, row by row: entry (i, j < i) adds to k_i (a dot product) and k_j (an axpy),
-    /// so each entry is loaded and stored once. Multiply–adds fused through
+    /// values, two rows at a time: entry (i, j < i) adds to k_i (a dot product) and k_j
+    /// (an axpy shared by the two rows), so each entry is loaded and stored once. Multiply–adds fused through
     /// `f64::mul_add` (correctly rounded everywhere), in a fixed order: the same bits on
     /// every instruction set.
     fn settle_and_multiply(p: &mut [f64], u: &[f64], x: &[f64], k: &mut [f64], s: f64)
@@ -229,54 +229,92 @@ crate::simd::simd_dispatch! {
 
 #[inline(always)]
 fn settle_and_multiply_portable(p: &mut [f64], u: &[f64], x: &[f64], k: &mut [f64], s: f64) {
-    const LANES: usize = 16;
+    const LANES: usize = 8;
     k.fill(0.0);
+    let dim = x.len();
     let mut start = 0;
-    for i in 0..x.len() {
-        let (row, diagonal) = p[start..=start + i].split_at_mut(i);
-        start += i + 1;
-        let (ui, xi) = (u[i], x[i]);
+    let mut i = 0;
+    // Rows i and i + 1 together: each k_j (j < i) is loaded and stored once for both.
+    while i + 1 < dim {
+        let (row_a, rest) = p[start..start + 2 * i + 3].split_at_mut(i + 1);
+        start += 2 * i + 3;
+        let (row_a, diagonal_a) = row_a.split_at_mut(i);
+        let (row_b, corner_b) = rest.split_at_mut(i); // corner: entries (i+1, i), (i+1, i+1)
+        let (ua, ub, xa, xb) = (u[i], u[i + 1], x[i], x[i + 1]);
         let (k_lower, k_rest) = k.split_at_mut(i);
-        let (p_chunks, p_tail) = row.as_chunks_mut::<LANES>();
+        let (a_chunks, a_tail) = row_a.as_chunks_mut::<LANES>();
+        let (b_chunks, b_tail) = row_b.as_chunks_mut::<LANES>();
         let (u_chunks, u_tail) = u[..i].as_chunks::<LANES>();
         let (x_chunks, x_tail) = x[..i].as_chunks::<LANES>();
         let (k_chunks, k_tail) = k_lower.as_chunks_mut::<LANES>();
-        let mut lanes = [0.0f64; LANES];
-        for (((p16, u16), x16), k16) in p_chunks
+        let (mut lanes_a, mut lanes_b) = ([0.0f64; LANES], [0.0f64; LANES]);
+        for ((((a8, b8), u8), x8), k8) in a_chunks
             .iter_mut()
+            .zip(b_chunks)
             .zip(u_chunks)
             .zip(x_chunks)
             .zip(k_chunks)
         {
             for l in 0..LANES {
-                let v = (-ui).mul_add(u16[l], p16[l]) * s;
-                p16[l] = v;
-                lanes[l] = v.mul_add(x16[l], lanes[l]);
-                k16[l] = v.mul_add(xi, k16[l]);
+                let va = (-ua).mul_add(u8[l], a8[l]) * s;
+                let vb = (-ub).mul_add(u8[l], b8[l]) * s;
+                a8[l] = va;
+                b8[l] = vb;
+                lanes_a[l] = va.mul_add(x8[l], lanes_a[l]);
+                lanes_b[l] = vb.mul_add(x8[l], lanes_b[l]);
+                k8[l] = vb.mul_add(xb, va.mul_add(xa, k8[l]));
             }
         }
-        let mut tail = 0.0;
-        for (((p1, &u1), &x1), k1) in p_tail.iter_mut().zip(u_tail).zip(x_tail).zip(k_tail) {
-            let v = (-ui).mul_add(u1, *p1) * s;
-            *p1 = v;
-            tail = v.mul_add(x1, tail);
-            *k1 = v.mul_add(xi, *k1);
+        let (mut tail_a, mut tail_b) = (0.0, 0.0);
+        for ((((a1, b1), &u1), &x1), k1) in a_tail
+            .iter_mut()
+            .zip(b_tail)
+            .zip(u_tail)
+            .zip(x_tail)
+            .zip(k_tail)
+        {
+            let va = (-ua).mul_add(u1, *a1) * s;
+            let vb = (-ub).mul_add(u1, *b1) * s;
+            *a1 = va;
+            *b1 = vb;
+            tail_a = va.mul_add(x1, tail_a);
+            tail_b = vb.mul_add(x1, tail_b);
+            *k1 = vb.mul_add(xb, va.mul_add(xa, *k1));
+        }
+        let da = (-ua).mul_add(ua, diagonal_a[0]) * s;
+        let c = (-ub).mul_add(ua, corner_b[0]) * s;
+        let db = (-ub).mul_add(ub, corner_b[1]) * s;
+        diagonal_a[0] = da;
+        corner_b[0] = c;
+        corner_b[1] = db;
+        k_rest[0] += c.mul_add(xb, da.mul_add(xa, sum_lanes(&lanes_a) + tail_a));
+        k_rest[1] += db.mul_add(xb, c.mul_add(xa, sum_lanes(&lanes_b) + tail_b));
+        i += 2;
+    }
+    if i < dim {
+        let row = &mut p[start..=start + i];
+        let (row, diagonal) = row.split_at_mut(i);
+        let (ui, xi) = (u[i], x[i]);
+        let (k_lower, k_rest) = k.split_at_mut(i);
+        let mut dot = 0.0;
+        for (((pj, &uj), &xj), kj) in row.iter_mut().zip(&u[..i]).zip(&x[..i]).zip(k_lower) {
+            let v = (-ui).mul_add(uj, *pj) * s;
+            *pj = v;
+            dot = v.mul_add(xj, dot);
+            *kj = v.mul_add(xi, *kj);
         }
         let d = (-ui).mul_add(ui, diagonal[0]) * s;
         diagonal[0] = d;
-        k_rest[0] += d.mul_add(xi, sum_lanes(&lanes) + tail);
+        k_rest[0] += d.mul_add(xi, dot);
     }
 }
 
 /// The fixed-order sum of the running sums. Out of line, like `simd::combine`: inlined,
 /// its cross-lane pattern stops LLVM from keeping the sums in vector registers.
 #[inline(never)]
-fn sum_lanes(lanes: &[f64; 16]) -> f64 {
-    let mut half = [0.0; 8];
-    for l in 0..8 {
-        half[l] = lanes[l] + lanes[l + 8];
-    }
-    ((half[0] + half[4]) + (half[1] + half[5])) + ((half[2] + half[6]) + (half[3] + half[7]))
+fn sum_lanes(lanes: &[f64; 8]) -> f64 {
+    ((lanes[0] + lanes[4]) + (lanes[1] + lanes[5]))
+        + ((lanes[2] + lanes[6]) + (lanes[3] + lanes[7]))
 }
 
 /// Index of entry (i, i) in the row-packed lower triangle.
@@ -322,8 +360,9 @@ impl Trainer for Rls {
             return Err(lost(quadratic));
         }
         let denominator = lambda + quadratic;
+        let (inverse, inverse_lambda) = (1.0 / denominator, 1.0 / lambda);
         for (i, &ki) in self.k.iter().enumerate() {
-            let next = (self.p[diagonal_index(i)] - ki * ki / denominator) / lambda;
+            let next = (self.p[diagonal_index(i)] - ki * ki * inverse) * inverse_lambda;
             if !(next > 0.0 && next.is_finite()) {
                 return Err(lost(next));
             }
@@ -334,11 +373,11 @@ impl Trainer for Rls {
                 *wj += step * kj;
             }
         }
-        let root = denominator.sqrt();
+        let inverse_root = inverse.sqrt();
         for (u, &k) in self.u.iter_mut().zip(&self.k) {
-            *u = k / root;
+            *u = k * inverse_root;
         }
-        self.scale = 1.0 / lambda;
+        self.scale = inverse_lambda;
         self.samples += 1;
         Ok(())
     }
@@ -376,7 +415,14 @@ mod tests {
 
     #[test]
     fn forgetting_one_is_the_ridge_solution_with_penalty_one_over_delta() {
-        let (n, m, rows, delta) = (12, 3, 400, 0.5);
+        // An even and an odd size: the kernel pairs rows, the odd one has a last single.
+        for n in [12, 13] {
+            matches_ridge(n);
+        }
+    }
+
+    fn matches_ridge(n: usize) {
+        let (m, rows, delta) = (3, 400, 0.5);
         let xs = random_rows(rows, n, 1);
         let ys: Vec<f64> = xs
             .chunks_exact(n)
