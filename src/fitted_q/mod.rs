@@ -11,7 +11,8 @@
 //!    forced, not exploratory); 7. at episode end label the samples with h-step returns;
 //!    8. every `retrain_every` decisions refit the readout on the samples of the last
 //!    `window` decisions, through a sliding-window [`NormalEquations`] accumulator (cost
-//!    O(new · n²) per refit, not O(window · n²)).
+//!    O(new · n²) per refit, not O(window · n²)) — or, with an online [`Critic`] (RLS,
+//!    LMS), absorb the newly labelled samples into it and forget by its own rule.
 
 mod config;
 mod critic;
