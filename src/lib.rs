@@ -102,6 +102,7 @@ pub mod init;
 #[cfg(feature = "serde")]
 pub mod io;
 mod memory;
+pub mod memory_capacity;
 pub mod metrics;
 pub mod readout;
 pub mod reservoir;
@@ -114,7 +115,9 @@ pub use esn::{Esn, EsnConfig, EsnState, Sequence};
 pub use fitted_q::*;
 pub use init::WeightDistribution;
 pub use readout::{BatchSums, FitDiagnostics, NormalEquations, Readout, Ridge, Solver, SolverUsed};
-pub use reservoir::{Activation, Candidates, Reservoir, ReservoirConfig, State, WeightStorage};
+pub use reservoir::{
+    Activation, Candidates, Reservoir, ReservoirConfig, State, Topology, WeightStorage,
+};
 
 /// The hidden field that keeps a config struct open to new fields.
 ///

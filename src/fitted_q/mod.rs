@@ -11,9 +11,11 @@
 //!    forced, not exploratory); 7. at episode end label the samples with h-step returns;
 //!    8. every `retrain_every` decisions refit the readout on the samples of the last
 //!    `window` decisions, through a sliding-window [`NormalEquations`] accumulator (cost
-//!    O(new · n²) per refit, not O(window · n²)).
+//!    O(new · n²) per refit, not O(window · n²)) — or, with an online [`Critic`] (RLS,
+//!    LMS), absorb the newly labelled samples into it and forget by its own rule.
 
 mod config;
+mod critic;
 mod observe;
 mod policy;
 mod samples;
@@ -25,6 +27,7 @@ use std::time::Instant;
 use rand::SeedableRng;
 
 pub use config::{ActionEncoding, FittedQConfig, MAX_WINDOW_BATCHES};
+pub use critic::Critic;
 pub use observe::{
     DecisionKind, DecisionReport, EpisodeReport, EpsilonChange, Observer, RefitReport, RunSummary,
     StopReason, Timings,
@@ -33,6 +36,7 @@ pub use policy::{Evaluation, Policy, TrainedAgent};
 pub use samples::{AbsorbingReward, RewardExtension, WindowEviction, h_step_returns};
 pub use schedule::EpsilonSchedule;
 
+use critic::OnlineCritic;
 use policy::{Scratch, check_env_fits, env_error};
 use samples::{EpisodeBuffer, SampleWindow};
 
@@ -62,6 +66,9 @@ pub struct FittedQ {
     reservoir: Reservoir,
     readout: Readout,
     accumulator: NormalEquations,
+    /// The RLS / LMS learner when the critic is online (then the window only buffers
+    /// samples until the next refit).
+    online: Option<OnlineCritic>,
     window: SampleWindow,
     episode: EpisodeBuffer,
     state: State,
@@ -156,6 +163,7 @@ impl FittedQ {
         Ok(FittedQ {
             readout: Readout::zeros(units, 1),
             accumulator: NormalEquations::new(units, 1)?.with_threads(config.refit_threads)?,
+            online: OnlineCritic::new(&config.critic, units)?,
             window: SampleWindow::new(units, config.eviction, config.window, config.retrain_every),
             episode: EpisodeBuffer::default(),
             state: reservoir.zero_state(),
@@ -262,7 +270,8 @@ impl FittedQ {
         self.window.kept_sums_bytes()
     }
 
-    /// Labelled samples currently in the window.
+    /// Labelled samples currently in the window (with an online [`Critic`], those
+    /// waiting for the next refit: the learner keeps no window).
     ///
     /// ```
     /// # let (agent, _) = resq_doc_support::doc_agent();
@@ -456,7 +465,11 @@ impl FittedQ {
     /// # Errors
     ///
     /// Solver errors (e.g. [`Error::Singular`](crate::Error::Singular) with a Cholesky-only ridge and too few
-    /// samples); the previous readout then stays in force.
+    /// samples); the previous readout then stays in force. With an online
+    /// [`Critic`], the learner's errors (e.g.
+    /// [`Error::NotPositiveDefinite`](crate::Error::NotPositiveDefinite) from RLS): the
+    /// samples absorbed before the failure stay absorbed, the rest of this refit's are
+    /// dropped, and the previous readout stays in force.
     ///
     /// ```
     /// # let (mut agent, _) = resq_doc_support::doc_agent();
@@ -467,6 +480,9 @@ impl FittedQ {
         let started = Instant::now();
         let added = self.window.pending();
         let new_sample_mse = self.previous_readout_mse();
+        if self.online.is_some() {
+            return self.refit_online(observer, started, added, new_sample_mse);
+        }
         let before = self.window.len();
         self.window
             .sync(&mut self.accumulator, self.decisions, self.config.window)?;
@@ -484,6 +500,44 @@ impl FittedQ {
             samples: self.window.len(),
             added,
             removed,
+            new_sample_mse,
+            elapsed: started.elapsed(),
+        }))
+    }
+
+    /// [`refit`](Self::refit) for an online critic: the pending samples are absorbed one
+    /// by one and dropped; the readout becomes the learner's current one.
+    fn refit_online<O: Observer + ?Sized>(
+        &mut self,
+        observer: &mut O,
+        started: Instant,
+        added: usize,
+        new_sample_mse: f64,
+    ) -> Result<ControlFlow<()>> {
+        let Some(online) = self.online.as_mut() else {
+            return Ok(ControlFlow::Continue(()));
+        };
+        let row = &mut self.rows;
+        row.resize(self.reservoir.units(), 0.0);
+        let trainer = online.trainer();
+        let absorbed = self.window.drain_pending(|state, target| {
+            for (dst, &src) in row.iter_mut().zip(state) {
+                *dst = f64::from(src);
+            }
+            trainer.train(row, &[target])
+        });
+        self.refits += 1;
+        let readout = online.readout();
+        absorbed?;
+        if online.samples() == 0 {
+            return Ok(ControlFlow::Continue(()));
+        }
+        self.readout = readout?;
+        Ok(observer.refit_done(&RefitReport {
+            decision: self.decisions,
+            samples: online.samples() as usize,
+            added,
+            removed: 0,
             new_sample_mse,
             elapsed: started.elapsed(),
         }))

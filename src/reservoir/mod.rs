@@ -18,9 +18,11 @@
 mod kernel;
 #[cfg(feature = "serde")]
 mod serde_impl;
+mod topology;
 mod windows;
 
 pub use kernel::WeightLayout;
+pub use topology::Topology;
 
 use crate::error::{check_bounded, check_len};
 use crate::init::{Csr, Stream, SubStreams, WeightDistribution, try_random_sparse};
@@ -111,6 +113,7 @@ pub enum ProductPrecision {
 /// | `storage` | [`WeightStorage::Auto`] | — | layout of W for the product |
 /// | `precision` | [`ProductPrecision::F32`] | — | arithmetic of the product `W x` |
 /// | `spectral` | [`SpectralMethod::Auto`] | valid method | how ρ(W) is measured |
+/// | `topology` | [`Topology::RandomSparse`] | valid for `units` | W's structure: random sparse, orthogonal, or a deterministic cycle / cycle with jumps / delay line (whose weights replace `spectral_radius`, `density` and `weights`) |
 ///
 /// ```
 /// use resq::ReservoirConfig;
@@ -151,6 +154,9 @@ pub struct ReservoirConfig {
     /// How the spectral radius is measured.
     #[cfg_attr(feature = "serde", serde(default))]
     pub spectral: SpectralMethod,
+    /// Structure of W (configs saved without it load as random sparse).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub topology: Topology,
     /// Keeps this struct open to new fields: build it with `..` from a preset
     /// (`..Default::default()`), never field by field.
     #[cfg_attr(feature = "serde", serde(skip))]
@@ -186,6 +192,7 @@ impl ReservoirConfig {
             storage: WeightStorage::Auto,
             precision: ProductPrecision::F32,
             spectral: SpectralMethod::Auto,
+            topology: Topology::RandomSparse,
             non_exhaustive: crate::NonExhaustive::default(),
         }
     }
@@ -237,6 +244,7 @@ impl ReservoirConfig {
         self.weights.validate("weights")?;
         self.input_weights.validate("input_weights")?;
         self.bias.validate("bias")?;
+        self.topology.validate(self.units)?;
         self.spectral.validate()
     }
 
@@ -339,6 +347,12 @@ impl ReservoirConfig {
     /// W rescaled to the target radius, and its measured radius.
     fn draw_recurrent(&self, streams: &SubStreams) -> Result<(Csr, f64)> {
         let n = self.units;
+        let structured = self
+            .topology
+            .build(n, self.spectral_radius, streams, self.spectral)?;
+        if let Some(structured) = structured {
+            return Ok(structured);
+        }
         if self.spectral_radius == 0.0 {
             return Ok((Csr::zeros(n, n)?, 0.0));
         }

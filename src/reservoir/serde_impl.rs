@@ -269,7 +269,9 @@ fn check_measured_radius(config: &ReservoirConfig, w: &Csr, rho: f64) -> Result<
 /// its bound.
 fn check_radii(config: &ReservoirConfig, w: &Csr, rho: f64, effective: Option<f64>) -> Result<()> {
     let target = config.spectral_radius;
-    if target == 0.0 {
+    if !config.topology.follows_spectral_radius() {
+        // A deterministic topology's weights fix ρ; there is no target to compare with.
+    } else if target == 0.0 {
         if w.nnz() != 0 || rho != 0.0 {
             return Err(invalid_model(
                 WHAT,
