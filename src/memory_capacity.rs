@@ -25,7 +25,7 @@
 //! # Ok::<(), resq::Error>(())
 //! ```
 
-use crate::error::{check_finite, check_len};
+use crate::error::check_len;
 use crate::{Error, Reservoir, Result};
 use faer::Mat;
 use faer::linalg::solvers::SolveLstsq;
@@ -117,8 +117,8 @@ pub struct MemoryCapacity {
 ///
 /// # Errors
 /// [`Error::DimensionMismatch`] if the reservoir has more than one input;
-/// [`Error::NotFinite`] (`"reservoir states"`) if the states overflow (a linear
-/// reservoir with ρ(W) > 1 diverges);
+/// [`Error::OutOfRange`] from [`Reservoir::run`] if the states leave the range the
+/// product can handle (a linear reservoir with ρ(W) > 1 diverges);
 /// [`Error::InvalidParameter`] naming the first bad field of `config` (`train` must
 /// exceed the units so that the fit is determined).
 ///
@@ -144,9 +144,8 @@ pub fn memory_capacity(
     let input: Vec<f64> = (0..steps)
         .map(|_| a * (2.0 * rng.random::<f64>() - 1.0))
         .collect();
+    // A diverging (linear, ρ > 1) reservoir is an error of the run: no estimate.
     let states = reservoir.run(&input)?;
-    // A diverging (linear, ρ > 1) reservoir overflows; its states carry no estimate.
-    check_finite("reservoir states", &states)?;
     let state = |t: usize| &states[t * n..(t + 1) * n];
 
     // [states, 1] over the training steps, with √ridge·I rows below (no penalty on the
@@ -311,13 +310,10 @@ mod tests {
             Activation::Identity,
             Topology::SimpleCycle { weight: 1.5 },
         );
-        assert!(matches!(
-            memory_capacity(&unstable, &quick()),
-            Err(Error::NotFinite {
-                what: "reservoir states",
-                ..
-            })
-        ));
+        match memory_capacity(&unstable, &quick()) {
+            Err(Error::OutOfRange { what, .. }) => assert!(what.starts_with("states"), "{what}"),
+            other => panic!("expected the run's divergence error, got {other:?}"),
+        }
     }
 
     #[test]

@@ -23,7 +23,7 @@ impl NormalEquations {
     /// let mut eq = NormalEquations::new(2, 1)?;
     /// eq.add(&[1.0, 1.0], &[1.0])?; // the two features are identical: singular
     /// eq.add(&[2.0, 2.0], &[2.0])?;
-    /// let chol = Ridge { lambda: 0.0, fit_intercept: false, solver: Solver::Cholesky };
+    /// let chol = Ridge { lambda: 0.0, fit_intercept: false, solver: Solver::Cholesky, ..Ridge::default() };
     /// assert!(matches!(eq.solve(&chol), Err(Error::Singular { rank: 1, .. })));
     /// let pinv = Ridge { solver: Solver::PseudoInverse { rcond: 1e-12 }, ..chol };
     /// let r = eq.solve(&pinv)?; // minimum norm: weight split evenly
