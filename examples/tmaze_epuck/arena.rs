@@ -136,6 +136,23 @@ impl Side {
         }
     }
 
+    /// The route index of this side in the paper's two-route arena (left 0, right 1).
+    pub fn route(self) -> usize {
+        match self {
+            Side::Left => 0,
+            Side::Right => 1,
+        }
+    }
+
+    /// The side of route `route` in the two-route arena (`None` for other indices).
+    pub fn from_route(route: usize) -> Option<Side> {
+        match route {
+            0 => Some(Side::Left),
+            1 => Some(Side::Right),
+            _ => None,
+        }
+    }
+
     /// `"left"` or `"right"`, for logs and CSV files.
     pub fn name(self) -> &'static str {
         match self {
@@ -145,20 +162,29 @@ impl Side {
     }
 }
 
-/// The arena geometry. `Default` is the paper's arena.
+/// The arena geometry. `Default` is the paper's arena; [`Arena::with_routes`] builds the
+/// K-route family.
 ///
 /// | field | default | meaning |
 /// |---|---|---|
 /// | `interior` | x ∈ [−50, 50], y ∈ [−60, 60] | free space inside the outer walls |
-/// | `obstacle` | x ∈ [−20, 20], y ∈ [−10, 10] | the solid central block |
+/// | `obstacles` | one block, x ∈ [−20, 20], y ∈ [−10, 10] | solid blocks |
+/// | `band` | y ∈ [−10, 10] | the y-range in which the route taken is read |
+/// | `route_bounds` | [0] | ascending x; route r lies between bounds (east first) |
 /// | `start` | x ∈ [−3, 3], y ∈ [42, 48] | where the robot centre starts, uniform |
 /// | `goal` | x ∈ [−15, 15], y ∈ [−60, −40] | the robot centre must enter it |
 #[derive(Debug, Clone, PartialEq)]
 pub struct Arena {
     /// Inside of the outer walls.
     pub interior: Rect,
-    /// The central obstacle.
-    pub obstacle: Rect,
+    /// Solid blocks: the paper's central obstacle, or the K-route dividers and start
+    /// corridor walls.
+    pub obstacles: Vec<Rect>,
+    /// `(y_min, y_max)` of the band in which the route taken is read.
+    pub band: (f64, f64),
+    /// K − 1 ascending x positions separating the K routes: route 0 is east of all of
+    /// them, route K − 1 west of all of them.
+    pub route_bounds: Vec<f64>,
     /// Start box for the robot centre.
     pub start: Rect,
     /// Goal box for the robot centre.
@@ -169,27 +195,108 @@ impl Default for Arena {
     fn default() -> Self {
         Arena {
             interior: Rect::new(-50.0, 50.0, -60.0, 60.0),
-            obstacle: Rect::new(-20.0, 20.0, -10.0, 10.0),
+            obstacles: vec![Rect::new(-20.0, 20.0, -10.0, 10.0)],
+            band: (-10.0, 10.0),
+            route_bounds: vec![0.0],
             start: Rect::new(-3.0, 3.0, 42.0, 48.0),
             goal: Rect::new(-15.0, 15.0, -60.0, -40.0),
         }
     }
 }
 
+/// Lane width of the K-route arenas (K ≥ 3), cm.
+pub const LANE_WIDTH: f64 = 16.0;
+/// Divider width between lanes, cm.
+pub const DIVIDER_WIDTH: f64 = 3.0;
+/// Length of the lanes (the band), cm.
+pub const LANE_LENGTH: f64 = 20.0;
+/// Depth of the goal strip at the bottom of the lanes, cm.
+pub const GOAL_DEPTH: f64 = 8.0;
+/// Half width of the start corridor, cm.
+pub const CORRIDOR_HALF_WIDTH: f64 = 8.0;
+/// Length of the start corridor below the start box, cm: the cue's 3 slow steps
+/// (6.8 cm) and then at least 5 full-speed decisions (4.5 cm each) before the robot
+/// centre leaves it, so every route shares its first 8 decisions.
+pub const CORRIDOR_LENGTH: f64 = 34.0;
+/// Height of the open room between the corridor exit and the lanes, cm (the same for
+/// every K ≥ 3, chosen so that the outer lanes of K = 6 are within 15 % of the inner
+/// ones).
+pub const ROOM_HEIGHT: f64 = 75.0;
+
 impl Arena {
-    /// Checks that every rectangle is valid and that obstacle, start and goal lie inside
-    /// the interior.
+    /// The arena with `routes` routes: 2 is the paper's ([`Arena::default`]); K ≥ 3 is
+    /// K parallel lanes of [`LANE_WIDTH`] between dividers of [`DIVIDER_WIDTH`], all
+    /// ending in one goal strip across the bottom; above them an open room of
+    /// [`ROOM_HEIGHT`], entered from the start box through a corridor of
+    /// [`CORRIDOR_LENGTH`]. The route taken is the lane the robot went down.
     ///
     /// # Errors
     ///
-    /// [`resq::Error::InvalidParameter`] naming the first bad rectangle.
+    /// [`resq::Error::InvalidParameter`] if `routes` is below 2 or above
+    /// [`MAX_ROUTES`].
+    pub fn with_routes(routes: usize) -> resq::Result<Self> {
+        if !(2..=MAX_ROUTES).contains(&routes) {
+            return Err(resq::Error::InvalidParameter {
+                name: "routes",
+                value: routes.to_string(),
+                expected: "2 ..= 8",
+            });
+        }
+        if routes == 2 {
+            return Ok(Arena::default());
+        }
+        let k = routes as f64;
+        let width = k * LANE_WIDTH + (k - 1.0) * DIVIDER_WIDTH;
+        let half = width / 2.0;
+        let y_bottom = 0.0;
+        let band_top = y_bottom + LANE_LENGTH;
+        let exit = band_top + ROOM_HEIGHT;
+        let start_centre = exit + CORRIDOR_LENGTH;
+        let y_top = start_centre + 8.0;
+        let mut obstacles = vec![
+            Rect::new(-half, -CORRIDOR_HALF_WIDTH, exit, y_top),
+            Rect::new(CORRIDOR_HALF_WIDTH, half, exit, y_top),
+        ];
+        let mut route_bounds = Vec::with_capacity(routes - 1);
+        for i in 1..routes {
+            let x = -half + i as f64 * (LANE_WIDTH + DIVIDER_WIDTH) - DIVIDER_WIDTH / 2.0;
+            obstacles.push(Rect::new(
+                x - DIVIDER_WIDTH / 2.0,
+                x + DIVIDER_WIDTH / 2.0,
+                y_bottom,
+                band_top,
+            ));
+            route_bounds.push(x);
+        }
+        Ok(Arena {
+            interior: Rect::new(-half, half, y_bottom, y_top),
+            obstacles,
+            band: (y_bottom, band_top),
+            route_bounds,
+            start: Rect::new(-3.0, 3.0, start_centre - 3.0, start_centre + 3.0),
+            goal: Rect::new(-half, half, y_bottom, y_bottom + GOAL_DEPTH),
+        })
+    }
+
+    /// Number of routes K.
+    pub fn routes(&self) -> usize {
+        self.route_bounds.len() + 1
+    }
+
+    /// Checks that every rectangle is valid, that obstacles, start and goal lie inside
+    /// the interior, and that the band and route bounds are ordered and finite.
+    ///
+    /// # Errors
+    ///
+    /// [`resq::Error::InvalidParameter`] naming the first bad field.
     pub fn validate(&self) -> resq::Result<()> {
-        for (name, r) in [
+        let named = [
             ("arena.interior", &self.interior),
-            ("arena.obstacle", &self.obstacle),
             ("arena.start", &self.start),
             ("arena.goal", &self.goal),
-        ] {
+        ];
+        let obstacles = self.obstacles.iter().map(|r| ("arena.obstacles", r));
+        for (name, r) in named.into_iter().chain(obstacles) {
             if !r.is_valid() {
                 return Err(bad_rect(name, r, "finite edges with min < max"));
             }
@@ -197,10 +304,30 @@ impl Arena {
                 return Err(bad_rect(name, r, "inside arena.interior"));
             }
         }
+        let (lo, hi) = self.band;
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+            return Err(resq::Error::InvalidParameter {
+                name: "arena.band",
+                value: format!("y ∈ [{lo}, {hi}]"),
+                expected: "finite with min ≤ max",
+            });
+        }
+        let b = &self.route_bounds;
+        if b.is_empty()
+            || b.len() >= MAX_ROUTES
+            || !b.iter().all(|v| v.is_finite())
+            || b.windows(2).any(|w| w[0] >= w[1])
+        {
+            return Err(resq::Error::InvalidParameter {
+                name: "arena.route_bounds",
+                value: format!("{b:?}"),
+                expected: "1 to 7 finite, strictly ascending x positions",
+            });
+        }
         Ok(())
     }
 
-    /// Whether a disc of radius `r` centred at `(x, y)` overlaps a wall or the obstacle
+    /// Whether a disc of radius `r` centred at `(x, y)` overlaps a wall or an obstacle
     /// (touching is not overlapping).
     #[inline]
     pub fn collides(&self, x: f64, y: f64, r: f64) -> bool {
@@ -209,30 +336,38 @@ impl Arena {
             || x + r > w.x_max
             || y - r < w.y_min
             || y + r > w.y_max
-            || self.obstacle.distance_sq(x, y) < r * r
+            || self.obstacles.iter().any(|o| o.distance_sq(x, y) < r * r)
     }
 
     /// Distance from `(ox, oy)` along unit direction `(dx, dy)` to the first wall or
     /// obstacle surface (0 if the origin is inside a solid).
     #[inline]
     pub fn ray_distance(&self, ox: f64, oy: f64, dx: f64, dy: f64) -> f64 {
-        self.interior
-            .ray_exit(ox, oy, dx, dy)
-            .min(self.obstacle.ray_entry(ox, oy, dx, dy))
+        self.obstacles
+            .iter()
+            .fold(self.interior.ray_exit(ox, oy, dx, dy), |d, o| {
+                d.min(o.ray_entry(ox, oy, dx, dy))
+            })
     }
 
-    /// The passing side seen from `(x, y)`: `Some(sign(x))` while the point is inside the
-    /// obstacle's y-band, `None` outside it (and at x = 0 exactly).
+    /// The route seen from `(x, y)`: while the point is inside the band, the index of
+    /// the interval of `route_bounds` that holds x (0 east of every bound); `None`
+    /// outside the band and on a bound exactly. For the paper's arena this is the
+    /// passing side: route 0 = left (x > 0), route 1 = right (x < 0).
     #[inline]
-    pub fn band_side(&self, x: f64, y: f64) -> Option<Side> {
-        if (self.obstacle.y_min..=self.obstacle.y_max).contains(&y) {
-            if x > 0.0 {
-                Some(Side::Left)
-            } else if x < 0.0 {
-                Some(Side::Right)
-            } else {
-                None
+    pub fn band_route(&self, x: f64, y: f64) -> Option<usize> {
+        if (self.band.0..=self.band.1).contains(&y) {
+            let mut route = 0;
+            for &b in self.route_bounds.iter().rev() {
+                if x > b {
+                    return Some(route);
+                }
+                if x == b {
+                    return None;
+                }
+                route += 1;
             }
+            Some(route)
         } else {
             None
         }
@@ -243,7 +378,27 @@ impl Arena {
     pub fn in_goal(&self, x: f64, y: f64) -> bool {
         self.goal.contains(x, y)
     }
+
+    /// x of route `route`'s centre line where it crosses the band: the middle of its
+    /// interval of `route_bounds`, the walls closing the outer ones.
+    pub fn route_centre(&self, route: usize) -> f64 {
+        let k = self.routes();
+        let east = if route == 0 {
+            self.interior.x_max
+        } else {
+            self.route_bounds[k - 1 - route]
+        };
+        let west = if route + 1 == k {
+            self.interior.x_min
+        } else {
+            self.route_bounds[k - 2 - route]
+        };
+        (east + west) / 2.0
+    }
 }
+
+/// Most routes an arena may have.
+pub const MAX_ROUTES: usize = 8;
 
 fn bad_rect(name: &'static str, r: &Rect, expected: &'static str) -> resq::Error {
     resq::Error::InvalidParameter {
@@ -334,11 +489,15 @@ mod tests {
     #[test]
     fn passing_side_is_the_sign_of_x_inside_the_band() {
         let a = Arena::default();
-        assert_eq!(a.band_side(35.0, 0.0), Some(Side::Left));
-        assert_eq!(a.band_side(-35.0, 9.9), Some(Side::Right));
-        assert_eq!(a.band_side(-35.0, -10.0), Some(Side::Right));
-        assert_eq!(a.band_side(35.0, 10.1), None);
-        assert_eq!(a.band_side(35.0, -10.1), None);
+        let left = Some(Side::Left.route());
+        let right = Some(Side::Right.route());
+        assert_eq!(a.band_route(35.0, 0.0), left);
+        assert_eq!(a.band_route(-35.0, 9.9), right);
+        assert_eq!(a.band_route(-35.0, -10.0), right);
+        assert_eq!(a.band_route(35.0, 10.1), None);
+        assert_eq!(a.band_route(35.0, -10.1), None);
+        assert_eq!(a.band_route(0.0, 0.0), None);
+        assert_eq!(Side::from_route(1), Some(Side::Right));
         assert_eq!(Side::Left.sign(), 1.0);
         assert_eq!(Side::Left.opposite(), Side::Right);
     }
@@ -361,7 +520,7 @@ mod tests {
             })
         ));
         let bad = Arena {
-            obstacle: Rect::new(1.0, -1.0, 0.0, 1.0),
+            obstacles: vec![Rect::new(1.0, -1.0, 0.0, 1.0)],
             ..Arena::default()
         };
         assert!(bad.validate().is_err());

@@ -1,14 +1,12 @@
-//! Breadth-first solvability search (DESIGN.md §4, "Checks that the world is right"):
-//! over noise-free kinematics, from one start pose, the shortest action sequences that
-//! reach the goal after passing on each side.
+//! Breadth-first solvability search: over noise-free kinematics, from one start pose,
+//! the shortest action sequences that reach the goal after taking each route.
 //!
-//! Poses are pruned on a grid (default 0.5 cm × 0.5 cm × 2°, times the passing side
-//! seen so far): of all sequences reaching a cell, only the first one found is expanded.
+//! Poses are pruned on a grid (default 0.5 cm × 0.5 cm × 2°, times the route seen
+//! so far): of all sequences reaching a cell, only the first one found is expanded.
 //! The search is therefore exact up to that discretization: it may miss a shorter
 //! sequence whose pose was merged into a cell reached by a worse one, so the lengths it
 //! reports are upper bounds that tighten as the cells shrink.
 
-use crate::arena::Side;
 use crate::epuck::{Kinematic, Pose, Primitive, positive};
 use crate::task::{Action, TaskConfig, World};
 
@@ -42,11 +40,9 @@ impl Default for BfsConfig {
 /// What the search found.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BfsResult {
-    /// Shortest successful sequence (forced decisions included, as `Forward`) for the
-    /// left cue, if any.
-    pub left: Option<Vec<Action>>,
-    /// The same for the right cue.
-    pub right: Option<Vec<Action>>,
+    /// Per route (index = cue), the shortest successful sequence (forced decisions
+    /// included, as `Forward`), if any.
+    pub routes: Vec<Option<Vec<Action>>>,
     /// Search nodes expanded.
     pub expanded: usize,
 }
@@ -65,19 +61,16 @@ impl BfsConfig {
 }
 
 impl BfsResult {
-    /// The sequence for `cue`.
-    pub fn for_cue(&self, cue: Side) -> Option<&[Action]> {
-        match cue {
-            Side::Left => self.left.as_deref(),
-            Side::Right => self.right.as_deref(),
-        }
+    /// The sequence for route `cue`.
+    pub fn for_cue(&self, cue: usize) -> Option<&[Action]> {
+        self.routes.get(cue).and_then(|r| r.as_deref())
     }
 }
 
 /// Breadth-first search from `start` in the noise-free world of `task` (its slip and
 /// sensor noise are ignored; goal, collisions, forced steps and passing side are as in
 /// the task). Success means: centre in the goal box at the end of a decision, having
-/// passed on the cued side. A search deeper than 2³² nodes stops early.
+/// taken the cued route. A search deeper than 2³² nodes stops early.
 ///
 /// # Errors
 ///
@@ -93,8 +86,7 @@ fn run(task: &TaskConfig, start: Pose, bfs: &BfsConfig) -> BfsResult {
     let world = World::new(task);
     let arena = world.arena();
     let mut result = BfsResult {
-        left: None,
-        right: None,
+        routes: vec![None; task.routes()],
         expanded: 0,
     };
 
@@ -117,7 +109,7 @@ fn run(task: &TaskConfig, start: Pose, bfs: &BfsConfig) -> BfsResult {
     let mut depth = task.forced_steps;
     while depth < bfs.max_decisions
         && !layer.is_empty()
-        && (result.left.is_none() || result.right.is_none())
+        && result.routes.iter().any(Option::is_none)
     {
         depth += 1;
         for &(id, state, side) in &layer {
@@ -146,10 +138,8 @@ fn run(task: &TaskConfig, start: Pose, bfs: &BfsConfig) -> BfsResult {
                 };
                 parents.push((id, action.index() as u8));
                 if arena.in_goal(s.pose.x, s.pose.y) {
-                    let slot = match sd {
-                        Some(Side::Left) => &mut result.left,
-                        Some(Side::Right) => &mut result.right,
-                        None => continue,
+                    let Some(slot) = sd.map(|r| &mut result.routes[r]) else {
+                        continue;
                     };
                     if slot.is_none() {
                         *slot = Some(rebuild(&parents, new_id, task.forced_steps));
@@ -166,6 +156,17 @@ fn run(task: &TaskConfig, start: Pose, bfs: &BfsConfig) -> BfsResult {
     result
 }
 
+/// The start box centre with the mean heading jitter: where the search starts.
+pub fn mean_start(task: &TaskConfig) -> Pose {
+    let s = &task.arena.start;
+    let heading = task.start_heading_deg + task.start_heading_jitter_deg / 2.0;
+    Pose::new(
+        (s.x_min + s.x_max) / 2.0,
+        (s.y_min + s.y_max) / 2.0,
+        heading.to_radians(),
+    )
+}
+
 fn rebuild(parents: &[(u32, u8)], mut id: u32, forced: usize) -> Vec<Action> {
     let mut actions = Vec::new();
     while id != 0 {
@@ -178,7 +179,7 @@ fn rebuild(parents: &[(u32, u8)], mut id: u32, forced: usize) -> Vec<Action> {
     actions
 }
 
-/// The pruning grid: interior × headings × {no side, left, right}.
+/// The pruning grid: interior × headings × {no route yet, route 0, …, route K − 1}.
 struct Grid {
     x0: f64,
     y0: f64,
@@ -204,11 +205,11 @@ impl Grid {
             nx,
             ny,
             nt,
-            cells: nx * ny * nt * 3,
+            cells: nx * ny * nt * (task.routes() + 1),
         }
     }
 
-    fn cell(&self, p: &Pose, side: Option<Side>) -> Option<usize> {
+    fn cell(&self, p: &Pose, side: Option<usize>) -> Option<usize> {
         let ix = ((p.x - self.x0) * self.inv_cell).floor();
         let iy = ((p.y - self.y0) * self.inv_cell).floor();
         if ix < 0.0 || iy < 0.0 {
@@ -220,11 +221,7 @@ impl Grid {
         }
         let it =
             ((p.theta.to_degrees().rem_euclid(360.0) * self.inv_deg) as usize).min(self.nt - 1);
-        let is = match side {
-            None => 0,
-            Some(Side::Left) => 1,
-            Some(Side::Right) => 2,
-        };
+        let is = side.map_or(0, |r| r + 1);
         Some(((is * self.nt + it) * self.ny + iy) * self.nx + ix)
     }
 }
@@ -232,19 +229,11 @@ impl Grid {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::arena::Side;
     use crate::task::{OBSERVATION_DIM, TMaze};
     use resq::{Environment, Status};
 
-    /// The start box centre with the mean heading jitter.
-    fn start(task: &TaskConfig) -> Pose {
-        let s = &task.arena.start;
-        let heading = task.start_heading_deg + task.start_heading_jitter_deg / 2.0;
-        Pose::new(
-            (s.x_min + s.x_max) / 2.0,
-            (s.y_min + s.y_max) / 2.0,
-            heading.to_radians(),
-        )
-    }
+    use super::mean_start as start;
 
     #[test]
     fn shortest_successes_take_24_to_26_decisions_on_both_sides() {
@@ -254,7 +243,7 @@ mod tests {
         let found = search(&task, start, &BfsConfig::default()).unwrap();
         eprintln!("bfs: {} nodes in {:?}", found.expanded, t.elapsed());
         for cue in [Side::Left, Side::Right] {
-            let actions = found.for_cue(cue).expect("a solution");
+            let actions = found.for_cue(cue.route()).expect("a solution");
             eprintln!("{cue:?}: {} decisions", actions.len());
             assert!(
                 (24..=26).contains(&actions.len()),
@@ -263,7 +252,7 @@ mod tests {
             );
             // Replaying the sequence in the real task (noise off, same start) succeeds.
             let mut env = TMaze::new(TaskConfig {
-                cue: Some(cue),
+                cue: Some(cue.route()),
                 ..task.clone()
             })
             .unwrap();

@@ -1,11 +1,11 @@
-//! One learning run of the paper's experiment: train a FittedQ agent on the e-puck
-//! T-maze, log every episode, then evaluate it greedily.
+//! One learning run of the paper's experiment (or of its K-route family): train a
+//! FittedQ agent on the e-puck task, log every episode, then evaluate it greedily per
+//! route.
 
 use std::time::{Duration, Instant};
 
 use resq::{EpsilonSchedule, FittedQ, FittedQConfig, ReservoirConfig, Status};
 
-use crate::arena::Side;
 use crate::epuck::Pose;
 use crate::task::{Outcome, TMaze, TaskConfig, TrajectoryRecording};
 
@@ -84,14 +84,14 @@ pub fn agent_config(decisions: u64, seed: u64) -> FittedQConfig {
     }
 }
 
-/// One row of `episodes.csv`.
+/// One row of `episodes.csv`. Cues and routes are route indices (K = 2: 0 left, 1 right).
 #[derive(Debug, Clone, Copy)]
 pub struct EpisodeRow {
     pub start_decision: u64,
-    pub cue: Side,
+    pub cue: usize,
     pub outcome: Outcome,
     pub length: usize,
-    pub passing_side: Option<Side>,
+    pub passing_side: Option<usize>,
 }
 
 /// A robot path for Fig. 6(a).
@@ -99,7 +99,7 @@ pub struct EpisodeRow {
 pub struct Trajectory {
     /// Which learning stage (index into [`STAGES`]).
     pub stage: usize,
-    pub cue: Side,
+    pub cue: usize,
     pub outcome: Outcome,
     pub path: Vec<Pose>,
 }
@@ -110,8 +110,8 @@ pub struct StateTrace {
     /// Row-major, `units` per decision.
     pub states: Vec<f64>,
     pub units: usize,
-    /// Cue of each row's episode.
-    pub cues: Vec<Side>,
+    /// Cue (route index) of each row's episode.
+    pub cues: Vec<usize>,
     /// Row index at which each episode starts.
     pub episode_starts: Vec<usize>,
     /// Robot position at each row.
@@ -130,22 +130,15 @@ pub struct RunResult {
     pub run: usize,
     pub seed: u64,
     pub episodes: Vec<EpisodeRow>,
-    /// Goals per bin, `[left cue, right cue]`.
-    pub goals: Vec<[u32; 2]>,
-    /// Greedy success rate after training, `[left cue, right cue]`.
-    pub greedy_success: [f64; 2],
+    /// Goals per bin, per cue (K = 2: `[left, right]`).
+    pub goals: Vec<Vec<u32>>,
+    /// Greedy success rate after training, per cue.
+    pub greedy_success: Vec<f64>,
     pub trajectories: Vec<Trajectory>,
     pub states: Option<StateTrace>,
     pub wall: Duration,
     pub refit_time: Duration,
     pub trained: resq::TrainedAgent,
-}
-
-fn cue_index(side: Side) -> usize {
-    match side {
-        Side::Left => 0,
-        Side::Right => 1,
-    }
 }
 
 /// Trains, logs and evaluates one agent. `progress` is told every finished episode's
@@ -162,8 +155,9 @@ pub fn run(spec: &RunSpec, progress: &(dyn Fn(u64) + Sync)) -> resq::Result<RunR
     };
     let mut env = TMaze::new(task)?;
     let mut agent = FittedQ::new(spec.agent.clone(), &env)?;
+    let routes = spec.task.routes();
     let bins = spec.decisions.div_ceil(BIN) as usize;
-    let mut goals = vec![[0u32; 2]; bins];
+    let mut goals = vec![vec![0u32; routes]; bins];
     let mut episodes = Vec::new();
     let mut trajectories = Vec::new();
     let stage_starts: Vec<u64> = STAGES
@@ -179,7 +173,7 @@ pub fn run(spec: &RunSpec, progress: &(dyn Fn(u64) + Sync)) -> resq::Result<RunR
         let outcome = ep.outcome.unwrap_or(Outcome::Timeout);
         let end = start_decision + ep.length as u64 - 1;
         if outcome == Outcome::Success && end < spec.decisions {
-            goals[(end / BIN) as usize][cue_index(ep.cue)] += 1;
+            goals[(end / BIN) as usize][ep.cue] += 1;
         }
         episodes.push(EpisodeRow {
             start_decision,
@@ -209,11 +203,10 @@ pub fn run(spec: &RunSpec, progress: &(dyn Fn(u64) + Sync)) -> resq::Result<RunR
         progress(ep.length as u64);
     }
 
-    let per_cue = spec.eval_episodes / 2;
-    let greedy_success = [
-        greedy_rate(&agent, &spec.task, Side::Left, per_cue, spec.agent.seed)?,
-        greedy_rate(&agent, &spec.task, Side::Right, per_cue, spec.agent.seed)?,
-    ];
+    let per_cue = spec.eval_episodes / routes;
+    let greedy_success = (0..routes)
+        .map(|cue| greedy_rate(&agent, &spec.task, cue, per_cue, spec.agent.seed))
+        .collect::<resq::Result<Vec<f64>>>()?;
     let states = if spec.record_figures {
         Some(trace_states(&agent, &spec.task, spec.agent.seed)?)
     } else {
@@ -234,11 +227,36 @@ pub fn run(spec: &RunSpec, progress: &(dyn Fn(u64) + Sync)) -> resq::Result<RunR
     })
 }
 
+/// The decision at which the schedule's last phase starts.
+pub fn last_phase_start(schedule: &EpsilonSchedule) -> u64 {
+    let switches = schedule.switches();
+    let phases = schedule.values().len();
+    if phases >= 2 {
+        switches[phases - 2]
+    } else {
+        0
+    }
+}
+
+/// Per cue, the success rate of the episodes that started at or after `from` (NaN for a
+/// cue with no such episode).
+pub fn final_phase_success(episodes: &[EpisodeRow], routes: usize, from: u64) -> Vec<f64> {
+    let mut counts = vec![(0u32, 0u32); routes];
+    for e in episodes.iter().filter(|e| e.start_decision >= from) {
+        counts[e.cue].0 += u32::from(e.outcome == Outcome::Success);
+        counts[e.cue].1 += 1;
+    }
+    counts
+        .iter()
+        .map(|&(wins, all)| f64::from(wins) / f64::from(all))
+        .collect()
+}
+
 /// Greedy (ε = 0) success rate over `episodes` episodes with the cue fixed.
 fn greedy_rate(
     agent: &FittedQ,
     task: &TaskConfig,
-    cue: Side,
+    cue: usize,
     episodes: usize,
     seed: u64,
 ) -> resq::Result<f64> {
@@ -247,12 +265,12 @@ fn greedy_rate(
         trajectory: TrajectoryRecording::Off,
         ..task.clone()
     })?;
-    let mut rng = resq::seeded_rng(seed ^ 0x5eed_0000_0000 ^ cue_index(cue) as u64);
+    let mut rng = resq::seeded_rng(seed ^ 0x5eed_0000_0000 ^ cue as u64);
     let eval = agent.policy().evaluate(&mut env, episodes, &mut rng)?;
     Ok(eval.success_rate())
 }
 
-/// Reservoir states over 10 greedy episodes (alternating cues), cue steps excluded.
+/// Reservoir states over 5 greedy episodes per cue (cues in turn), cue steps excluded.
 fn trace_states(agent: &FittedQ, task: &TaskConfig, seed: u64) -> resq::Result<StateTrace> {
     let units = agent.reservoir().units();
     let mut trace = StateTrace {
@@ -261,8 +279,8 @@ fn trace_states(agent: &FittedQ, task: &TaskConfig, seed: u64) -> resq::Result<S
     };
     let mut rng = resq::seeded_rng(seed ^ 0x0000_face_0000);
     let mut states = Vec::new();
-    for i in 0..10 {
-        let cue = if i % 2 == 0 { Side::Left } else { Side::Right };
+    for i in 0..5 * task.routes() {
+        let cue = i % task.routes();
         let mut env = TMaze::new(TaskConfig {
             cue: Some(cue),
             trajectory: TrajectoryRecording::Decisions,

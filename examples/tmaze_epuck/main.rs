@@ -288,7 +288,8 @@ fn write_outputs(
     }
     output::write_goals(&out.join("goals.csv"), results)?;
     output::write_episodes(&out.join("episodes.csv"), results)?;
-    let stats = output::condition_stats(&conditions, results);
+    let last_phase = experiment::last_phase_start(&plan.specs[0].agent.epsilon);
+    let stats = output::condition_stats(&conditions, results, last_phase);
     let settings = serde_json::json!({
         "seed": cli.seed,
         "eval_episodes": plan.eval_episodes,
@@ -473,7 +474,7 @@ mod tests {
             let results = run_all(&plan.specs, threads.parse().unwrap(), &bar).unwrap();
             results
                 .iter()
-                .map(|r| (r.goals.clone(), r.greedy_success, r.episodes.len()))
+                .map(|r| (r.goals.clone(), r.greedy_success.clone(), r.episodes.len()))
                 .collect::<Vec<_>>()
         };
         assert_eq!(run("1"), run("2"));
@@ -497,5 +498,39 @@ mod tests {
             assert!(execute(&cli).is_err(), "{args:?} should be rejected");
         }
         assert!(Cli::try_parse_from(["tmaze_epuck", "--conditions", "bogus"]).is_err());
+    }
+}
+
+#[cfg(test)]
+mod pin_probe {
+    use super::*;
+    #[test]
+    fn print_digest() {
+        let cli = Cli::parse_from([
+            "tmaze_epuck", "--quiet", "--decisions", "6000", "--runs", "1", "--eval-episodes", "20",
+            "--threads", "1",
+        ]);
+        let plan = plan(&cli).unwrap();
+        let bar = progress_bar(1, false);
+        let results = run_all(&plan.specs, 1, &bar).unwrap();
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |v: u64| {
+            for b in v.to_le_bytes() {
+                h ^= u64::from(b);
+                h = h.wrapping_mul(0x100_0000_01b3);
+            }
+        };
+        for r in &results {
+            for e in &r.episodes {
+                eat(e.start_decision);
+                eat(e.cue as u64);
+                eat(e.outcome as u64);
+                eat(e.length as u64);
+                eat(e.passing_side.map_or(9, |s| s as u64));
+            }
+            for g in &r.greedy_success { eat(g.to_bits()); }
+            eprintln!("{} episodes {}", r.condition.name(), r.episodes.len());
+        }
+        eprintln!("DIGEST {h:#x}");
     }
 }

@@ -7,7 +7,7 @@ use std::path::Path;
 use faer::Mat;
 use plotters::prelude::*;
 
-use crate::arena::{Arena, Rect, Side};
+use crate::arena::{Arena, Rect};
 use crate::experiment::{BIN, Condition, RunResult, STAGES, StateTrace};
 use crate::output::mean_std;
 use crate::task::Outcome;
@@ -17,10 +17,22 @@ type PlotResult = Result<(), Box<dyn std::error::Error>>;
 const LEFT_COLOUR: RGBColor = RGBColor(20, 20, 20);
 const RIGHT_COLOUR: RGBColor = RGBColor(30, 90, 220);
 
-fn cue_colour(side: Side) -> RGBColor {
-    match side {
-        Side::Left => LEFT_COLOUR,
-        Side::Right => RIGHT_COLOUR,
+/// Colours of routes 2, 3, … (routes 0 and 1 keep the paper figure's black and blue).
+const MORE_COLOURS: [RGBColor; 6] = [
+    RGBColor(210, 60, 40),
+    RGBColor(40, 160, 60),
+    RGBColor(200, 130, 0),
+    RGBColor(140, 60, 180),
+    RGBColor(0, 150, 150),
+    RGBColor(120, 120, 120),
+];
+
+/// The colour of cue (route) `route`.
+pub fn cue_colour(route: usize) -> RGBColor {
+    match route {
+        0 => LEFT_COLOUR,
+        1 => RIGHT_COLOUR,
+        r => MORE_COLOURS[(r - 2) % MORE_COLOURS.len()],
     }
 }
 
@@ -81,10 +93,17 @@ pub fn fig5(path: &Path, conditions: &[Condition], results: &[RunResult]) -> Plo
     Ok(())
 }
 
-/// The cue (0 = left, 1 = right) with more goals at the end of the run.
+/// The cue (K = 2: 0 = left, 1 = right) with the most goals at the end of the run (the
+/// first of equals).
 pub fn preferred_cue(r: &RunResult) -> usize {
-    let [left, right] = crate::output::final_goals(r);
-    usize::from(right > left)
+    let goals = crate::output::final_goals(r);
+    let mut best = 0;
+    for (c, &g) in goals.iter().enumerate() {
+        if g > goals[best] {
+            best = c;
+        }
+    }
+    best
 }
 
 fn goals_panel<DB: DrawingBackend>(
@@ -210,7 +229,9 @@ pub fn fig6_trajectories(
                 .margin(6)
                 .build_cartesian_2d(a.x_min - 2.0..a.x_max + 2.0, a.y_min - 2.0..a.y_max + 2.0)?;
             draw_rect(&mut chart, &a, BLACK.stroke_width(2))?;
-            draw_rect(&mut chart, &arena.obstacle, BLACK.mix(0.6).filled())?;
+            for obstacle in &arena.obstacles {
+                draw_rect(&mut chart, obstacle, BLACK.mix(0.6).filled())?;
+            }
             draw_rect(
                 &mut chart,
                 &arena.goal,
@@ -365,7 +386,7 @@ pub fn fig6_pca(path: &Path, condition: Condition, trace: &StateTrace) -> PlotRe
 }
 
 /// The rows of each non-empty episode in a state trace, with its cue.
-fn episodes(trace: &StateTrace) -> impl Iterator<Item = (std::ops::Range<usize>, Side)> + '_ {
+fn episodes(trace: &StateTrace) -> impl Iterator<Item = (std::ops::Range<usize>, usize)> + '_ {
     let ends = trace
         .episode_starts
         .iter()

@@ -1,9 +1,12 @@
-//! The cued T-maze navigation task as a [`resq::Environment`] (DESIGN.md §4, "Episode").
+//! The cued T-maze navigation task, and its K-route family, as a [`resq::Environment`].
 //!
 //! One decision is one motor primitive (11 × 64 ms). The observation is the eight
-//! sensor readings scaled to [0, 1] followed by the cue input, which is `1.5·c` in the
+//! sensor readings scaled to [0, 1] followed by the cue input(s), shown in the
 //! observations seen at the forced decisions (the reset observation and those after the
-//! first `forced_steps − 1` steps) and 0 afterwards. All randomness — cue, start pose,
+//! first `forced_steps − 1` steps) and 0 afterwards. With K routes the cue is either one
+//! input at K levels in [−1.5, 1.5] (route r: `1.5·(1 − 2r/(K − 1))`; for K = 2 the
+//! paper's `1.5·c`, c = +1 left, −1 right) or K one-hot inputs at 1.5
+//! ([`CueEncoding`]). All randomness — cue, start pose,
 //! wheel slip, sensor noise — comes from the generator passed to `reset`/`step`.
 //!
 //! Choices the spec leaves open, fixed here:
@@ -117,11 +120,12 @@ pub enum TrajectoryRecording {
 /// | `start_heading_jitter_deg` | 1.2 | ≥ 0 | heading += U(0, jitter), degrees |
 /// | `forced_steps` | 3 | < `max_decisions` | slow-forward decisions showing the cue |
 /// | `cue_amplitude` | 1.5 | finite | cue input = amplitude · c during forced steps |
+/// | `cue_encoding` | `Levels` | — | one input at K levels, or K one-hot inputs |
 /// | `max_decisions` | 60 | ≥ 1 | decisions (forced included) before truncation |
 /// | `step_reward` | −1 | finite | reward of every decision that is not a success |
 /// | `goal_reward` | 0 | finite | reward of the successful decision |
 /// | `wrong_side_terminal` | false | — | goal on the wrong side ends the episode as a failure |
-/// | `cue` | `None` | — | force this cue in every episode (`None`: c = ±1 w.p. ½) |
+/// | `cue` | `None` | < routes | force this route's cue in every episode (`None`: uniform; K = 2: c = ±1 w.p. ½) |
 /// | `trajectory` | `Decisions` | — | what [`TMaze::trajectory`] records |
 #[derive(Debug, Clone, PartialEq)]
 pub struct TaskConfig {
@@ -139,6 +143,8 @@ pub struct TaskConfig {
     pub forced_steps: usize,
     /// Magnitude of the cue input.
     pub cue_amplitude: f64,
+    /// How the cue is presented to the agent.
+    pub cue_encoding: CueEncoding,
     /// Episode length limit in decisions (forced included).
     pub max_decisions: usize,
     /// Reward per decision that does not reach the goal (collisions included).
@@ -147,8 +153,8 @@ pub struct TaskConfig {
     pub goal_reward: f64,
     /// Whether reaching the goal on the wrong side ends the episode as a failure.
     pub wrong_side_terminal: bool,
-    /// A cue for every episode instead of a random one.
-    pub cue: Option<Side>,
+    /// A cue (route index, 0 = left for K = 2) for every episode instead of a random one.
+    pub cue: Option<usize>,
     /// Trajectory recording.
     pub trajectory: TrajectoryRecording,
 }
@@ -163,6 +169,7 @@ impl Default for TaskConfig {
             start_heading_jitter_deg: 1.2,
             forced_steps: 3,
             cue_amplitude: 1.5,
+            cue_encoding: CueEncoding::Levels,
             max_decisions: 60,
             step_reward: -1.0,
             goal_reward: 0.0,
@@ -173,7 +180,65 @@ impl Default for TaskConfig {
     }
 }
 
+/// How the cue names one of K routes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, clap::ValueEnum)]
+pub enum CueEncoding {
+    /// One input at K evenly spaced levels in [−amplitude, amplitude] (route 0 at
+    /// +amplitude); K = 2 is the paper's ±1.5.
+    #[default]
+    Levels,
+    /// K inputs, the cued route's at +amplitude, the others 0.
+    OneHot,
+}
+
+impl CueEncoding {
+    /// `"levels"` or `"one-hot"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            CueEncoding::Levels => "levels",
+            CueEncoding::OneHot => "one-hot",
+        }
+    }
+}
+
+/// Episode limit of the K-route task for `routes` = K, indexed by K: the paper's 60
+/// decisions for its 25-decision shortest path, scaled by 60 / 25 to each K's longest
+/// shortest path (the breadth-first search of `routes::tests` checks both numbers).
+pub const EPISODE_LIMITS: [usize; crate::arena::MAX_ROUTES + 1] = [0, 0, 60, 74, 74, 77, 77, 79, 79];
+
 impl TaskConfig {
+    /// The task with `routes` routes ([`Arena::with_routes`]), its episode limit from
+    /// [`EPISODE_LIMITS`]; everything else as [`Default`]. `with_routes(2)` is the paper.
+    ///
+    /// # Errors
+    ///
+    /// [`resq::Error::InvalidParameter`] from [`Arena::with_routes`].
+    pub fn with_routes(routes: usize) -> resq::Result<Self> {
+        Ok(TaskConfig {
+            arena: Arena::with_routes(routes)?,
+            max_decisions: EPISODE_LIMITS[routes],
+            ..TaskConfig::default()
+        })
+    }
+
+    /// Number of routes K.
+    pub fn routes(&self) -> usize {
+        self.arena.routes()
+    }
+
+    /// Inputs the cue occupies: 1 (levels) or K (one-hot).
+    pub fn cue_inputs(&self) -> usize {
+        match self.cue_encoding {
+            CueEncoding::Levels => 1,
+            CueEncoding::OneHot => self.routes(),
+        }
+    }
+
+    /// Observation length: 8 sensors and the cue input(s).
+    pub fn observation_dim(&self) -> usize {
+        NUM_SENSORS + self.cue_inputs()
+    }
+
     /// The paper's task with wheel slip and sensor noise switched off.
     pub fn noise_free() -> Self {
         let mut c = TaskConfig::default();
@@ -204,6 +269,11 @@ impl TaskConfig {
         }
         if self.max_decisions == 0 {
             return Err(invalid("max_decisions", 0.0, "≥ 1"));
+        }
+        if let Some(cue) = self.cue
+            && cue >= self.routes()
+        {
+            return Err(invalid("cue", cue as f64, "a route index below the number of routes"));
         }
         if self.forced_steps >= self.max_decisions {
             return Err(invalid(
@@ -264,7 +334,7 @@ impl World {
     pub fn run_primitive(
         &self,
         state: &mut Kinematic,
-        side: &mut Option<Side>,
+        side: &mut Option<usize>,
         speeds: WheelSpeeds,
         mut rng: Option<&mut dyn Rng>,
         mut log: Option<&mut Vec<Pose>>,
@@ -275,7 +345,7 @@ impl World {
             let s = self.drive.slipped(speeds, rng.as_deref_mut());
             self.drive.sub_step(state, s);
             let Pose { x, y, .. } = state.pose;
-            if let Some(band) = self.arena.band_side(x, y) {
+            if let Some(band) = self.arena.band_route(x, y) {
                 *side = Some(band);
             }
             if let Some(log) = log.as_deref_mut() {
@@ -341,15 +411,15 @@ pub enum TaskError {
 /// A finished (or running) episode in a few numbers: one `episodes.csv` row.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EpisodeSummary {
-    /// The cue shown.
-    pub cue: Side,
+    /// The cue shown (route index; 0 = left for K = 2).
+    pub cue: usize,
     /// How it ended (`None` while running).
     pub outcome: Option<Outcome>,
     /// Decisions taken, forced ones included.
     pub length: usize,
-    /// The side of the obstacle the robot centre was last on while inside the obstacle's
-    /// y-band (`None` if it never entered the band).
-    pub passing_side: Option<Side>,
+    /// The route the robot centre was last on while inside the band (for K = 2 the side
+    /// of the obstacle; `None` if it never entered the band).
+    pub passing_side: Option<usize>,
 }
 
 /// The cued e-puck T-maze, an [`Environment`] with 9 inputs and 3 actions.
@@ -363,9 +433,9 @@ pub struct TMaze {
     config: TaskConfig,
     world: World,
     state: Kinematic,
-    side: Option<Side>,
-    cue: Side,
-    next_cue: Option<Side>,
+    side: Option<usize>,
+    cue: usize,
+    next_cue: Option<usize>,
     decisions: usize,
     outcome: Option<Outcome>,
     running: bool,
@@ -395,7 +465,7 @@ impl TMaze {
             world: World::new(&config),
             state: start,
             side: None,
-            cue: Side::Left,
+            cue: 0,
             next_cue: None,
             decisions: 0,
             outcome: None,
@@ -420,12 +490,12 @@ impl TMaze {
     /// precedence over [`TaskConfig::cue`]. The random cue is drawn anyway, so forcing it
     /// does not shift the random stream: the same seed gives the same start pose for
     /// either cue.
-    pub fn set_next_cue(&mut self, cue: Option<Side>) {
+    pub fn set_next_cue(&mut self, cue: Option<usize>) {
         self.next_cue = cue;
     }
 
-    /// The cue of the current (or last) episode.
-    pub fn cue(&self) -> Side {
+    /// The cue (route index) of the current (or last) episode.
+    pub fn cue(&self) -> usize {
         self.cue
     }
 
@@ -435,7 +505,7 @@ impl TMaze {
     }
 
     /// The passing side so far (see [`EpisodeSummary::passing_side`]).
-    pub fn passing_side(&self) -> Option<Side> {
+    pub fn passing_side(&self) -> Option<usize> {
         self.side
     }
 
@@ -503,19 +573,27 @@ impl TMaze {
         for (o, r) in obs.iter_mut().zip(&self.readings) {
             *o = r * inv_range;
         }
-        obs[NUM_SENSORS] = if self.is_forced() {
-            self.config.cue_amplitude * self.cue.sign()
-        } else {
-            0.0
-        };
+        let cue = &mut obs[NUM_SENSORS..];
+        cue.fill(0.0);
+        if self.is_forced() {
+            let a = self.config.cue_amplitude;
+            match self.config.cue_encoding {
+                CueEncoding::Levels => {
+                    let k = self.config.routes();
+                    cue[0] = a * (1.0 - 2.0 * self.cue as f64 / (k - 1) as f64);
+                }
+                CueEncoding::OneHot => cue[self.cue] = a,
+            }
+        }
     }
 
-    fn check_obs(obs: &[f64]) -> Result<(), TaskError> {
-        if obs.len() == OBSERVATION_DIM {
+    fn check_obs(&self, obs: &[f64]) -> Result<(), TaskError> {
+        let expected = self.config.observation_dim();
+        if obs.len() == expected {
             Ok(())
         } else {
             Err(TaskError::ObservationLength {
-                expected: OBSERVATION_DIM,
+                expected,
                 found: obs.len(),
             })
         }
@@ -526,21 +604,27 @@ impl Environment for TMaze {
     type Error = TaskError;
 
     fn observation_dim(&self) -> usize {
-        OBSERVATION_DIM
+        self.config.observation_dim()
     }
 
     fn num_actions(&self) -> usize {
         Action::ALL.len()
     }
 
-    /// Draws, in this order: the cue bit, start x, start y, heading jitter, then 8 sensor
-    /// normals (if noise is on).
+    /// Draws, in this order: the cue (a bit for K = 2, as the paper's task always has;
+    /// uniform over K otherwise), start x, start y, heading jitter, then 8 sensor normals
+    /// (if noise is on).
     fn reset(&mut self, rng: &mut dyn Rng, obs: &mut [f64]) -> Result<(), TaskError> {
-        Self::check_obs(obs)?;
-        let random_cue = if rng.random_bool(0.5) {
-            Side::Left
+        self.check_obs(obs)?;
+        let routes = self.config.routes();
+        let random_cue = if routes == 2 {
+            if rng.random_bool(0.5) {
+                Side::Left.route()
+            } else {
+                Side::Right.route()
+            }
         } else {
-            Side::Right
+            rng.random_range(0..routes)
         };
         self.cue = self
             .next_cue
@@ -582,7 +666,7 @@ impl Environment for TMaze {
         if !self.running {
             return Err(TaskError::EpisodeOver);
         }
-        Self::check_obs(obs)?;
+        self.check_obs(obs)?;
         let allowed = self.allowed_actions();
         let chosen = Action::from_index(action).filter(|_| allowed.contains(action));
         let Some(chosen) = chosen else {
@@ -695,7 +779,7 @@ mod tests {
         let mut env = TMaze::new(TaskConfig::noise_free()).unwrap();
         for cue in [Side::Left, Side::Right] {
             for seed in 0..50 {
-                env.set_next_cue(Some(cue));
+                env.set_next_cue(Some(cue.route()));
                 let (status, len) = run_script(&mut env, seed, &scripted_actions(cue));
                 assert_eq!(
                     status,
@@ -704,7 +788,7 @@ mod tests {
                     env.pose()
                 );
                 assert!(len <= 30, "{len}");
-                assert_eq!(env.passing_side(), Some(cue));
+                assert_eq!(env.passing_side(), Some(cue.route()));
                 assert_eq!(env.outcome(), Some(Outcome::Success));
             }
         }
@@ -715,7 +799,7 @@ mod tests {
         // The left-cue script, run under the right cue, reaches the goal on the wrong side.
         let actions = scripted_actions(Side::Left);
         let mut env = TMaze::new(TaskConfig {
-            cue: Some(Side::Right),
+            cue: Some(Side::Right.route()),
             ..TaskConfig::noise_free()
         })
         .unwrap();
@@ -739,10 +823,10 @@ mod tests {
             }
         }
         assert!(entered_goal);
-        assert_eq!(env.passing_side(), Some(Side::Left));
+        assert_eq!(env.passing_side(), Some(Side::Left.route()));
 
         let cfg = TaskConfig {
-            cue: Some(Side::Right),
+            cue: Some(Side::Right.route()),
             wrong_side_terminal: true,
             ..TaskConfig::noise_free()
         };
@@ -755,7 +839,7 @@ mod tests {
     #[test]
     fn forced_steps_mask_and_cue_input_timing() {
         let mut env = TMaze::new(TaskConfig {
-            cue: Some(Side::Right),
+            cue: Some(Side::Right.route()),
             ..TaskConfig::default()
         })
         .unwrap();
@@ -763,7 +847,7 @@ mod tests {
         let mut obs = [0.0; OBSERVATION_DIM];
         assert_eq!(env.step(1, &mut rng, &mut obs), Err(TaskError::EpisodeOver));
         env.reset(&mut rng, &mut obs).unwrap();
-        assert_eq!(env.cue(), Side::Right);
+        assert_eq!(env.cue(), Side::Right.route());
         let mut cue_inputs = vec![obs[8]];
         let y0 = env.pose().y;
         for k in 0..3 {
@@ -893,9 +977,9 @@ mod tests {
         let mut obs = [0.0; OBSERVATION_DIM];
         let mut starts = Vec::new();
         for cue in [Side::Left, Side::Right] {
-            env.set_next_cue(Some(cue));
+            env.set_next_cue(Some(cue.route()));
             env.reset(&mut resq::seeded_rng(3), &mut obs).unwrap();
-            assert_eq!(env.cue(), cue);
+            assert_eq!(env.cue(), cue.route());
             assert_eq!(obs[8], 1.5 * cue.sign());
             starts.push(env.pose());
         }
@@ -918,7 +1002,7 @@ mod tests {
         let mut lefts = 0;
         for _ in 0..400 {
             env.reset(&mut rng, &mut obs).unwrap();
-            lefts += usize::from(env.cue() == Side::Left);
+            lefts += usize::from(env.cue() == Side::Left.route());
         }
         assert!((160..240).contains(&lefts), "{lefts}");
         env.step(1, &mut rng, &mut obs).unwrap();

@@ -8,7 +8,6 @@ use resq::Environment;
 
 use crate::arena::Side;
 use crate::bfs;
-use crate::epuck::Pose;
 use crate::task::{OBSERVATION_DIM, TMaze, TaskConfig, TrajectoryRecording, scripted_actions};
 
 type ToolResult = Result<(), Box<dyn std::error::Error>>;
@@ -23,7 +22,7 @@ pub fn scripted() -> ToolResult {
         let mut rng = resq::seeded_rng(0);
         let mut obs = [0.0; OBSERVATION_DIM];
         for cue in [Side::Left, Side::Right] {
-            env.set_next_cue(Some(cue));
+            env.set_next_cue(Some(cue.route()));
             env.reset(&mut rng, &mut obs)?;
             for a in scripted_actions(cue) {
                 if env.step(a.index(), &mut rng, &mut obs)?.status.is_done() {
@@ -37,7 +36,7 @@ pub fn scripted() -> ToolResult {
                 cue.name(),
                 s.outcome.map_or("running", |o| o.name()),
                 s.length,
-                s.passing_side.map_or("-", Side::name),
+                s.passing_side.and_then(Side::from_route).map_or("-", Side::name),
                 end.x,
                 end.y,
             );
@@ -49,13 +48,7 @@ pub fn scripted() -> ToolResult {
 /// Breadth-first search from the start box centre (mean heading), noise off.
 pub fn search() -> ToolResult {
     let task = TaskConfig::noise_free();
-    let s = task.arena.start;
-    let heading = task.start_heading_deg + task.start_heading_jitter_deg / 2.0;
-    let start = Pose::new(
-        (s.x_min + s.x_max) / 2.0,
-        (s.y_min + s.y_max) / 2.0,
-        heading.to_radians(),
-    );
+    let start = bfs::mean_start(&task);
     let t = Instant::now();
     let found = bfs::search(&task, start, &bfs::BfsConfig::default())?;
     println!(
@@ -64,7 +57,7 @@ pub fn search() -> ToolResult {
         t.elapsed()
     );
     for cue in [Side::Left, Side::Right] {
-        match found.for_cue(cue) {
+        match found.for_cue(cue.route()) {
             Some(actions) => {
                 let code: String = actions.iter().map(|a| ["L", "F", "R"][a.index()]).collect();
                 println!("cue {}: {} decisions: {code}", cue.name(), actions.len());
