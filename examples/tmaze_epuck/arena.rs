@@ -209,9 +209,9 @@ pub const LANE_WIDTH: f64 = 16.0;
 /// Divider width between lanes, cm.
 pub const DIVIDER_WIDTH: f64 = 3.0;
 /// Length of the lanes (the band), cm.
-pub const LANE_LENGTH: f64 = 20.0;
+pub const LANE_LENGTH: f64 = 24.0;
 /// Depth of the goal strip at the bottom of the lanes, cm.
-pub const GOAL_DEPTH: f64 = 8.0;
+pub const GOAL_DEPTH: f64 = 12.0;
 /// Half width of the start corridor, cm.
 pub const CORRIDOR_HALF_WIDTH: f64 = 8.0;
 /// Length of the start corridor below the start box, cm: the cue's 3 slow steps
@@ -239,7 +239,7 @@ impl Arena {
             return Err(resq::Error::InvalidParameter {
                 name: "routes",
                 value: routes.to_string(),
-                expected: "2 ..= 8",
+                expected: "2 ..= 6",
             });
         }
         if routes == 2 {
@@ -321,7 +321,7 @@ impl Arena {
             return Err(resq::Error::InvalidParameter {
                 name: "arena.route_bounds",
                 value: format!("{b:?}"),
-                expected: "1 to 7 finite, strictly ascending x positions",
+                expected: "1 to 5 finite, strictly ascending x positions",
             });
         }
         Ok(())
@@ -379,26 +379,29 @@ impl Arena {
         self.goal.contains(x, y)
     }
 
-    /// x of route `route`'s centre line where it crosses the band: the middle of its
-    /// interval of `route_bounds`, the walls closing the outer ones.
+    /// x of the middle of route `route`'s free lane in the band: between the walls or
+    /// dividers (of [`DIVIDER_WIDTH`], centred on the route bounds) that close it. For the
+    /// paper's arena, the middle between the obstacle and the wall is not meant (its
+    /// bounds are not dividers); use it for the lanes arenas.
     pub fn route_centre(&self, route: usize) -> f64 {
         let k = self.routes();
+        let half = DIVIDER_WIDTH / 2.0;
         let east = if route == 0 {
             self.interior.x_max
         } else {
-            self.route_bounds[k - 1 - route]
+            self.route_bounds[k - 1 - route] - half
         };
         let west = if route + 1 == k {
             self.interior.x_min
         } else {
-            self.route_bounds[k - 2 - route]
+            self.route_bounds[k - 2 - route] + half
         };
         (east + west) / 2.0
     }
 }
 
 /// Most routes an arena may have.
-pub const MAX_ROUTES: usize = 8;
+pub const MAX_ROUTES: usize = 6;
 
 fn bad_rect(name: &'static str, r: &Rect, expected: &'static str) -> resq::Error {
     resq::Error::InvalidParameter {

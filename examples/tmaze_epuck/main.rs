@@ -22,6 +22,7 @@ mod epuck;
 mod experiment;
 mod output;
 mod plots;
+mod routes;
 #[allow(dead_code)]
 mod task;
 mod tools;

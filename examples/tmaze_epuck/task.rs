@@ -204,7 +204,7 @@ impl CueEncoding {
 /// Episode limit of the K-route task for `routes` = K, indexed by K: the paper's 60
 /// decisions for its 25-decision shortest path, scaled by 60 / 25 to each K's longest
 /// shortest path (the breadth-first search of `routes::tests` checks both numbers).
-pub const EPISODE_LIMITS: [usize; crate::arena::MAX_ROUTES + 1] = [0, 0, 60, 74, 74, 77, 77, 79, 79];
+pub const EPISODE_LIMITS: [usize; crate::arena::MAX_ROUTES + 1] = [0, 0, 60, 72, 72, 74, 77];
 
 impl TaskConfig {
     /// The task with `routes` routes ([`Arena::with_routes`]), its episode limit from
