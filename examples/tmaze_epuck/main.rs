@@ -7,22 +7,32 @@
 //! cargo run --release --example tmaze_epuck -- --quick # a short run, seconds
 //! cargo run --release --example tmaze_epuck -- --help
 //! cargo run --release --example tmaze_epuck -- --check bfs   # the task is solvable in 24–26 decisions
+//! cargo run --release --example tmaze_epuck -- --routes 4    # the K-route task, K = 4
+//! cargo run --release --example tmaze_epuck -- sweep         # capacity: sizes × K × seeds
+//! cargo run --release --example tmaze_epuck -- sweep --shard 0/3   # one shard; then `merge`
 //! ```
 //!
-//! Writes `goals.csv`, `episodes.csv`, `summary.json`, `fig5.svg`,
-//! `fig6_trajectories.svg` and `fig6_pca.svg` into `--out` (default `target/tmaze_epuck`).
+//! A run writes `goals.csv`, `episodes.csv`, `summary.json`, `fig5.svg`,
+//! `fig6_trajectories.svg` and `fig6_pca.svg` into `--out` (default `target/tmaze_epuck`);
+//! `sweep` and `merge` write `trials.jsonl`, `capacity.json`, `capacity.svg` and
+//! `capacity_heatmap.svg` into theirs (default `target/tmaze_sweep`).
 
 // The simulation modules offer a little more than the driver uses (accessors the tests and
 // the checks use); they are the task's API, not dead weight.
 #[allow(dead_code)]
 mod arena;
 mod bfs;
+mod capacity;
+mod capacity_plots;
 #[allow(dead_code)]
 mod epuck;
 mod experiment;
 mod output;
 mod plots;
+#[allow(dead_code)]
 mod routes;
+mod store;
+mod sweep;
 #[allow(dead_code)]
 mod task;
 mod tools;
@@ -38,14 +48,22 @@ use rayon::prelude::*;
 
 use epuck::SensorLayout;
 use experiment::{Condition, RunResult, RunSpec};
-use task::TaskConfig;
+use task::{CueEncoding, TaskConfig};
 
 /// Reproduces Antonelo & Schrauwen, "Learning navigation attractors for mobile robots
 /// with reinforcement learning and reservoir computing": the cued e-puck T-maze, ESN vs
 /// memoryless critic. Defaults are the paper's settings.
 #[derive(Debug, Clone, Parser)]
-#[command(version)]
+#[command(version, args_conflicts_with_subcommands = true)]
 struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    /// Routes K of the task: 2 is the paper's T-maze; 3 ..= 6 are K lanes behind a start corridor
+    #[arg(long, default_value_t = 2)]
+    routes: usize,
+    /// How the cue names the route: one input at K levels in [−1.5, 1.5], or K one-hot inputs at 1.5
+    #[arg(long, value_enum, default_value_t = CueEncoding::Levels)]
+    cue_encoding: CueEncoding,
     /// Independent runs per condition (seeds --seed, --seed + 1, …) [default: 10, --quick: 2]
     #[arg(long)]
     runs: Option<usize>,
@@ -113,6 +131,14 @@ struct Cli {
     check: Option<Check>,
 }
 
+#[derive(Debug, Clone, clap::Subcommand)]
+enum Command {
+    /// The capacity sweep: reservoir sizes × K routes × seeds (shardable, resumable)
+    Sweep(sweep::SweepArgs),
+    /// Combine a sharded sweep's trials-<I>.jsonl files into its results
+    Merge(sweep::MergeArgs),
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum Check {
     /// A fixed action sequence per cue, noise off and on
@@ -151,6 +177,40 @@ struct Plan {
 
 /// Longest run the command line accepts (memory for the episode log grows with it).
 const MAX_DECISIONS: u64 = 100_000_000;
+/// Most decisions of all runs together: every run's episode log (up to 12 bytes per
+/// decision) stays in memory until the outputs are written.
+const MAX_TOTAL_DECISIONS: u64 = 300_000_000;
+/// Most greedy evaluation episodes per agent (the evaluation keeps a report per episode).
+const MAX_EVAL_EPISODES: usize = 100_000;
+/// Most worker threads.
+const MAX_THREADS: usize = 256;
+/// Most memory the learning window of the runs in flight may take, bytes.
+const MAX_WINDOW_BYTES: u128 = 8 << 30;
+
+/// `--threads`, or all cores, checked against [`MAX_THREADS`].
+pub(crate) fn checked_threads(threads: Option<usize>) -> Result<usize, String> {
+    let threads =
+        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if !(1..=MAX_THREADS).contains(&threads) {
+        return Err(format!("--threads must be in 1 ..= {MAX_THREADS}, not {threads}"));
+    }
+    Ok(threads)
+}
+
+/// Upper bound of one run's learning-window memory: the samples of
+/// min(window, decisions) decisions (one state row each, and at most as much again in
+/// kept per-bin sums), plus, with batch eviction, one (n + 1)² sum per refit batch.
+fn window_bytes(agent: &resq::FittedQConfig, decisions: u64) -> u128 {
+    let n = agent.reservoir.units as u128 + 1;
+    let held = u128::from(agent.window.min(decisions));
+    let samples = 2 * held * (n + 2) * 8;
+    let batches = if agent.eviction == resq::WindowEviction::Batch {
+        (held / u128::from(agent.retrain_every.max(1)) + 1) * n * n * 8
+    } else {
+        0
+    };
+    samples + batches
+}
 
 fn plan(cli: &Cli) -> Result<Plan, String> {
     let runs = cli.runs.unwrap_or(if cli.quick { 2 } else { 10 });
@@ -176,13 +236,30 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
     if cli.seed.checked_add(runs as u64).is_none() {
         return Err("--seed + --runs overflows 64 bits".into());
     }
-    if eval_episodes < 2 {
-        return Err("--eval-episodes must be at least 2 (one per cue)".into());
-    }
     if cli.conditions.is_empty() {
         return Err("--conditions needs at least one condition".into());
     }
-    let mut task = TaskConfig::default();
+    let total = (runs as u64)
+        .saturating_mul(cli.conditions.len() as u64)
+        .saturating_mul(decisions);
+    if total > MAX_TOTAL_DECISIONS {
+        return Err(format!(
+            "--runs × conditions × --decisions = {total} decisions, more than {MAX_TOTAL_DECISIONS}: every run's episode log is kept in memory (up to 12 bytes per decision)"
+        ));
+    }
+    if !(2..=arena::MAX_ROUTES).contains(&cli.routes) {
+        return Err(format!("--routes must be in 2 ..= {}", arena::MAX_ROUTES));
+    }
+    if eval_episodes < cli.routes || eval_episodes > MAX_EVAL_EPISODES {
+        return Err(format!(
+            "--eval-episodes must be in {} ..= {MAX_EVAL_EPISODES} (at least one per cue; the evaluation keeps a report per episode)",
+            cli.routes
+        ));
+    }
+    let mut task = TaskConfig {
+        cue_encoding: cli.cue_encoding,
+        ..TaskConfig::with_routes(cli.routes).map_err(|e| e.to_string())?
+    };
     task.sensors.layout = match cli.sensors {
         Sensors::Epuck => SensorLayout::EPuck,
         Sensors::Fan => SensorLayout::FrontalFan,
@@ -203,6 +280,7 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
     for &condition in &conditions {
         for run in 0..runs {
             let mut agent = experiment::agent_config(decisions, cli.seed + run as u64);
+            agent.reservoir.inputs = task.observation_dim() + agent.actions.width();
             agent.reservoir = condition.reservoir(&agent.reservoir);
             agent.horizon = cli.horizon;
             agent.retrain_every = cli.retrain_every;
@@ -216,6 +294,18 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
             agent
                 .validate()
                 .map_err(|e| format!("agent settings: {e}"))?;
+            let in_flight = cli.threads.unwrap_or(2).min(runs) as u128;
+            let bytes = window_bytes(&agent, decisions).saturating_mul(in_flight);
+            if bytes > MAX_WINDOW_BYTES {
+                return Err(format!(
+                    "--window {} with --retrain-every {}{} needs about {:.1} GiB for the runs in flight, more than {} GiB: use a smaller --window (at most --decisions is ever used) or a larger --retrain-every",
+                    cli.window,
+                    cli.retrain_every,
+                    if cli.batch_window { " --batch-window" } else { "" },
+                    bytes as f64 / (1u128 << 30) as f64,
+                    MAX_WINDOW_BYTES >> 30
+                ));
+            }
             specs.push(RunSpec {
                 condition,
                 run,
@@ -260,7 +350,7 @@ fn run_all(specs: &[RunSpec], threads: usize, bar: &ProgressBar) -> Result<Vec<R
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| format!("--threads {threads}: cannot start the worker threads: {e}"))?;
     let progress = |n: u64| bar.inc(n);
     pool.install(|| {
         specs
@@ -346,14 +436,9 @@ fn write_outputs(
 }
 
 fn execute(cli: &Cli) -> Result<String, String> {
+    let threads = checked_threads(cli.threads)?;
     let plan = plan(cli)?;
     faer::set_global_parallelism(faer::Par::Seq);
-    let threads = cli
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    if threads == 0 {
-        return Err("--threads must be at least 1".into());
-    }
     let total: u64 = plan.specs.iter().map(|s| s.decisions).sum();
     let bar = progress_bar(total, !cli.quiet && std::io::stdout().is_terminal());
     let started = Instant::now();
@@ -367,6 +452,23 @@ fn execute(cli: &Cli) -> Result<String, String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Some(command) = &cli.command {
+        faer::set_global_parallelism(faer::Par::Seq);
+        let result = match command {
+            Command::Sweep(args) => sweep::execute(args),
+            Command::Merge(args) => capacity::merge(&args.out),
+        };
+        return match result {
+            Ok(report) => {
+                println!("{report}");
+                ExitCode::SUCCESS
+            }
+            Err(message) => {
+                eprintln!("error: {message}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     if let Some(check) = cli.check {
         let result = match check {
             Check::Scripted => tools::scripted(),
