@@ -195,6 +195,64 @@ pub fn table(rows: &[SizeRow], routes: &[usize]) -> String {
     t
 }
 
+/// A merged directory's results without their timing: the `trials.jsonl` records and
+/// `capacity.json` (what two runs of one sweep must share, however they were sharded).
+///
+/// # Errors
+///
+/// A message naming the file that is missing or malformed.
+pub fn comparable(out: &Path) -> Result<(Vec<Value>, Value), String> {
+    let read = |name: &str| {
+        let path = out.join(name);
+        std::fs::read_to_string(&path).map_err(|e| format!("reading {}: {e}", path.display()))
+    };
+    let trials = read("trials.jsonl")?
+        .lines()
+        .map(|l| serde_json::from_str(l).map(|v| store::without_timing(&v)))
+        .collect::<Result<Vec<Value>, _>>()
+        .map_err(|e| format!("{}: {e}", out.join("trials.jsonl").display()))?;
+    let mut capacity: Value = serde_json::from_str(&read("capacity.json")?)
+        .map_err(|e| format!("{}: {e}", out.join("capacity.json").display()))?;
+    if let Some(m) = capacity.as_object_mut() {
+        m.remove("timing");
+    }
+    Ok((trials, capacity))
+}
+
+/// `merge`, then (with `same_as`) the check that the results equal another directory's.
+///
+/// # Errors
+///
+/// As [`merge`], or a message saying where the two differ.
+pub fn merge_command(args: &crate::sweep::MergeArgs) -> Result<String, String> {
+    let report = merge(&args.out)?;
+    let Some(other) = &args.same_as else {
+        return Ok(report);
+    };
+    let (a, b) = (comparable(&args.out)?, comparable(other)?);
+    if a.1 != b.1 {
+        return Err(format!(
+            "capacity.json differs between {} and {}",
+            args.out.display(),
+            other.display()
+        ));
+    }
+    if let Some(i) = (0..a.0.len().max(b.0.len())).find(|&i| a.0.get(i) != b.0.get(i)) {
+        return Err(format!(
+            "trials.jsonl differs between {} and {} at line {}",
+            args.out.display(),
+            other.display(),
+            i + 1
+        ));
+    }
+    Ok(format!(
+        "{report}
+same results as {} ({} trials, capacity.json equal)",
+        other.display(),
+        a.0.len()
+    ))
+}
+
 /// Merges the shard files in `out`: checks, writes `trials.jsonl`, `capacity.json`,
 /// `capacity.svg` and `capacity_heatmap.svg`; returns the table.
 ///

@@ -456,7 +456,7 @@ fn main() -> ExitCode {
         faer::set_global_parallelism(faer::Par::Seq);
         let result = match command {
             Command::Sweep(args) => sweep::execute(args),
-            Command::Merge(args) => capacity::merge(&args.out),
+            Command::Merge(args) => capacity::merge_command(args),
         };
         return match result {
             Ok(report) => {

@@ -245,11 +245,12 @@ pub fn read_all(out: &Path, hash: &str) -> Result<BTreeMap<usize, Value>, String
     Ok(all)
 }
 
-/// A record without its timing field.
+/// A record without its timing fields.
 pub fn without_timing(record: &Value) -> Value {
     let mut r = record.clone();
     if let Some(m) = r.as_object_mut() {
         m.remove("wall_seconds");
+        m.remove("refit_seconds");
     }
     r
 }

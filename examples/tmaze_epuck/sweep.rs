@@ -91,6 +91,10 @@ pub struct MergeArgs {
     /// The sweep's output directory
     #[arg(long, default_value = "target/tmaze_sweep")]
     pub out: PathBuf,
+    /// After merging, require the same results (timing aside) as this merged directory
+    /// (e.g. a one-process run of the same sweep)
+    #[arg(long)]
+    pub same_as: Option<PathBuf>,
 }
 
 /// A resolved sweep definition: what `sweep.json` holds and the hash covers.
@@ -442,6 +446,8 @@ fn record(sweep: &Sweep, hash: &str, trial: &Trial, result: &experiment::RunResu
         "final_goals_per_2000": final_goals,
         "decisions": sweep.decisions(trial.routes),
         "wall_seconds": result.wall.as_secs_f64(),
+        "refit_seconds": result.refit_time.as_secs_f64(),
+        "episodes": result.episodes.len(),
     })
 }
 

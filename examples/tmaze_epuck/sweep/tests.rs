@@ -5,7 +5,6 @@ use clap::Parser;
 use serde_json::Value;
 
 use super::*;
-use crate::store::without_timing;
 
 /// Parses `sweep` arguments as the command line would.
 fn args(extra: &[&str]) -> SweepArgs {
@@ -36,17 +35,8 @@ fn one_process(out: &Path) -> (Vec<Value>, Value) {
     results(out)
 }
 
-/// `trials.jsonl` without timing, and `capacity.json` without its timing object.
 fn results(out: &Path) -> (Vec<Value>, Value) {
-    let trials = std::fs::read_to_string(merged_path(out))
-        .unwrap()
-        .lines()
-        .map(|l| without_timing(&serde_json::from_str(l).unwrap()))
-        .collect();
-    let mut capacity: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("capacity.json")).unwrap()).unwrap();
-    capacity.as_object_mut().unwrap().remove("timing");
-    (trials, capacity)
+    crate::capacity::comparable(out).unwrap()
 }
 
 /// Environment variable that turns [`shard_worker`] into a sweep process: the sweep's
@@ -118,6 +108,19 @@ fn three_shard_processes_merge_to_the_one_process_result() {
     let got = results(&sharded);
     assert_eq!(got.0.len(), total);
     assert_eq!(got, expected);
+    let same_as = |other: &Path| MergeArgs {
+        out: sharded.clone(),
+        same_as: Some(other.to_path_buf()),
+    };
+    assert!(crate::capacity::merge_command(&same_as(&single)).is_ok());
+    // And the check can fail: one trial's result changed in the reference.
+    let trials = std::fs::read_to_string(merged_path(&single)).unwrap();
+    let mut lines: Vec<Value> = trials.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    lines[3]["episodes"] = serde_json::json!(1);
+    let text: String = lines.iter().map(|v| format!("{v}\n")).collect();
+    std::fs::write(merged_path(&single), text).unwrap();
+    let err = crate::capacity::merge_command(&same_as(&single)).unwrap_err();
+    assert!(err.contains("differs") && err.contains("line 4"), "{err}");
     let _ = std::fs::remove_dir_all(&single);
     let _ = std::fs::remove_dir_all(&sharded);
 }
