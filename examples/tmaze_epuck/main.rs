@@ -291,9 +291,7 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
             if let Some(lambda) = cli.ridge {
                 agent.ridge.lambda = lambda;
             }
-            agent
-                .validate()
-                .map_err(|e| format!("agent settings: {e}"))?;
+            // Before validating: the library's own checks are not meant for such sizes.
             let in_flight = cli.threads.unwrap_or(2).min(runs) as u128;
             let bytes = window_bytes(&agent, decisions).saturating_mul(in_flight);
             if bytes > MAX_WINDOW_BYTES {
@@ -306,6 +304,9 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
                     MAX_WINDOW_BYTES >> 30
                 ));
             }
+            agent
+                .validate()
+                .map_err(|e| format!("agent settings: {e}"))?;
             specs.push(RunSpec {
                 condition,
                 run,
@@ -583,6 +584,82 @@ mod tests {
         assert_eq!(run("1"), run("2"));
     }
 
+    /// FNV-1a digest of a run's episodes (start, cue, outcome, length, route taken) and
+    /// greedy success bits.
+    fn digest(results: &[RunResult]) -> u64 {
+        let mut bytes = Vec::new();
+        for r in results {
+            for e in &r.episodes {
+                for v in [
+                    e.start_decision,
+                    e.cue as u64,
+                    e.outcome as u64,
+                    e.length as u64,
+                    e.passing_side.map_or(9, |s| s as u64),
+                ] {
+                    bytes.extend_from_slice(&v.to_le_bytes());
+                }
+            }
+            for g in &r.greedy_success {
+                bytes.extend_from_slice(&g.to_bits().to_le_bytes());
+            }
+        }
+        sweep::fnv1a(&bytes)
+    }
+
+    #[test]
+    fn the_two_route_default_run_is_unchanged() {
+        // Recorded at commit 1af6f5a, before the K-route task existed (its Side enum:
+        // left 0, right 1, the route indices now): both conditions' 378 and 517
+        // episodes of a 6 000-decision run, and their greedy success.
+        const BEFORE_K_ROUTES: u64 = 0x9df1_042e_dba4_3082;
+        let run = |args: &[&str]| {
+            let mut full = vec![
+                "tmaze_epuck",
+                "--quiet",
+                "--decisions",
+                "6000",
+                "--runs",
+                "1",
+                "--eval-episodes",
+                "20",
+            ];
+            full.extend_from_slice(args);
+            let plan = plan(&Cli::parse_from(full)).unwrap();
+            let results = run_all(&plan.specs, 1, &progress_bar(1, false)).unwrap();
+            assert_eq!(results[0].episodes.len(), 378);
+            assert_eq!(results[1].episodes.len(), 517);
+            digest(&results)
+        };
+        assert_eq!(run(&[]), BEFORE_K_ROUTES);
+        assert_eq!(run(&["--routes", "2", "--cue-encoding", "levels"]), BEFORE_K_ROUTES);
+    }
+
+    #[test]
+    fn k_route_runs_learn_every_route_input_and_report_per_route() {
+        for (routes, encoding, inputs) in [("3", "levels", 10), ("4", "one-hot", 13)] {
+            let cli = Cli::parse_from([
+                "tmaze_epuck", "--quiet", "--decisions", "4000", "--runs", "1", "--conditions",
+                "esn", "--routes", routes, "--cue-encoding", encoding, "--eval-episodes", "8",
+            ]);
+            let plan = plan(&cli).unwrap();
+            assert_eq!(plan.specs[0].agent.reservoir.inputs, inputs);
+            let k: usize = routes.parse().unwrap();
+            assert_eq!(plan.task.max_decisions, task::EPISODE_LIMITS[k]);
+            let results = run_all(&plan.specs, 1, &progress_bar(1, false)).unwrap();
+            let r = &results[0];
+            assert_eq!(r.greedy_success.len(), k);
+            assert!(r.goals.iter().all(|g| g.len() == k));
+            let mut seen = vec![false; k];
+            for e in &r.episodes {
+                seen[e.cue] = true;
+                assert!(e.passing_side.is_none_or(|p| p < k));
+                assert!(e.length <= task::EPISODE_LIMITS[k]);
+            }
+            assert!(seen.iter().all(|&s| s), "every cue is drawn");
+        }
+    }
+
     #[test]
     fn bad_arguments_are_errors_not_panics() {
         for args in [
@@ -594,6 +671,9 @@ mod tests {
             vec!["--seed", "18446744073709551615"],
             vec!["--retrain-every", "10", "--batch-window"],
             vec!["--threads", "0"],
+            vec!["--routes", "1"],
+            vec!["--routes", "7"],
+            vec!["--routes", "4", "--eval-episodes", "3"],
         ] {
             let mut full = vec!["tmaze_epuck", "--quiet"];
             full.extend(args.iter());
@@ -602,38 +682,29 @@ mod tests {
         }
         assert!(Cli::try_parse_from(["tmaze_epuck", "--conditions", "bogus"]).is_err());
     }
-}
 
-#[cfg(test)]
-mod pin_probe {
-    use super::*;
     #[test]
-    fn print_digest() {
-        let cli = Cli::parse_from([
-            "tmaze_epuck", "--quiet", "--decisions", "6000", "--runs", "1", "--eval-episodes", "20",
-            "--threads", "1",
-        ]);
-        let plan = plan(&cli).unwrap();
-        let bar = progress_bar(1, false);
-        let results = run_all(&plan.specs, 1, &bar).unwrap();
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        let mut eat = |v: u64| {
-            for b in v.to_le_bytes() {
-                h ^= u64::from(b);
-                h = h.wrapping_mul(0x100_0000_01b3);
-            }
-        };
-        for r in &results {
-            for e in &r.episodes {
-                eat(e.start_decision);
-                eat(e.cue as u64);
-                eat(e.outcome as u64);
-                eat(e.length as u64);
-                eat(e.passing_side.map_or(9, |s| s as u64));
-            }
-            for g in &r.greedy_success { eat(g.to_bits()); }
-            eprintln!("{} episodes {}", r.condition.name(), r.episodes.len());
+    fn runs_that_would_not_fit_are_refused_up_front_naming_the_flag() {
+        // Each of these aborted or ran out of memory before the bounds existed.
+        for (args, flag) in [
+            (vec!["--runs", "1000000000"], "--runs"),
+            (vec!["--runs", "18446744073709551615"], "--runs"),
+            (vec!["--eval-episodes", "1000000000000"], "--eval-episodes"),
+            (
+                vec!["--window", "18446744073709551615", "--retrain-every", "1", "--batch-window"],
+                "--window",
+            ),
+            (vec!["--threads", "100000"], "--threads"),
+        ] {
+            let mut full = vec!["tmaze_epuck", "--quiet", "--out", "/nonexistent/never/written"];
+            full.extend(args.iter());
+            let started = Instant::now();
+            let err = execute(&Cli::try_parse_from(&full).expect("parses")).unwrap_err();
+            assert!(err.contains(flag), "{args:?}: {err}");
+            assert!(started.elapsed().as_secs_f64() < 5.0, "{args:?} was refused late");
         }
-        eprintln!("DIGEST {h:#x}");
+        // The paper's own settings stay well inside the bounds.
+        let paper = plan(&Cli::parse_from(["tmaze_epuck"])).unwrap();
+        assert_eq!(paper.specs.len(), 20);
     }
 }
