@@ -108,7 +108,10 @@ pub fn rows(sweep: &Sweep, records: &[Value]) -> Vec<SizeRow> {
 }
 
 /// Checks that `records` are exactly the trials of `sweep`, with matching parameters.
-fn check_complete(sweep: &Sweep, records: &std::collections::BTreeMap<usize, Value>) -> Result<(), String> {
+fn check_complete(
+    sweep: &Sweep,
+    records: &std::collections::BTreeMap<usize, Value>,
+) -> Result<(), String> {
     let trials = sweep.trials();
     let missing: Vec<usize> = trials
         .iter()
@@ -125,11 +128,20 @@ fn check_complete(sweep: &Sweep, records: &std::collections::BTreeMap<usize, Val
         ));
     }
     if let Some(&extra) = records.keys().find(|&&i| i >= trials.len()) {
-        return Err(format!("trial {extra} is not part of this sweep ({} trials)", trials.len()));
+        return Err(format!(
+            "trial {extra} is not part of this sweep ({} trials)",
+            trials.len()
+        ));
     }
     for t in &trials {
         let r = &records[&t.index];
-        let expected = (t.units, t.routes, t.seed, t.condition.name(), sweep.stream_seed(t));
+        let expected = (
+            t.units,
+            t.routes,
+            t.seed,
+            t.condition.name(),
+            sweep.stream_seed(t),
+        );
         let found = (
             r["units"].as_u64().map(|v| v as usize),
             r["routes"].as_u64().map(|v| v as usize),
@@ -137,7 +149,9 @@ fn check_complete(sweep: &Sweep, records: &std::collections::BTreeMap<usize, Val
             r["condition"].as_str(),
             r["stream_seed"].as_u64(),
         );
-        let routes_ok = r["greedy_success"].as_array().is_some_and(|a| a.len() == t.routes);
+        let routes_ok = r["greedy_success"]
+            .as_array()
+            .is_some_and(|a| a.len() == t.routes);
         if found
             != (
                 Some(expected.0),

@@ -44,7 +44,11 @@ pub fn curve(path: &Path, rows: &[SizeRow], sweep: &Sweep, note: &str) -> PlotRe
     let floor = rows.iter().find(|r| {
         r.condition == Condition::Memoryless && !sweep.conditions.contains(&Condition::Memoryless)
     });
-    let colours = [RGBColor(30, 90, 220), RGBColor(200, 60, 30), RGBColor(40, 160, 60)];
+    let colours = [
+        RGBColor(30, 90, 220),
+        RGBColor(200, 60, 30),
+        RGBColor(40, 160, 60),
+    ];
     for (i, &condition) in sweep.conditions.iter().enumerate() {
         let colour = colours[i % colours.len()];
         let points: Vec<(f64, f64)> = rows
@@ -54,8 +58,14 @@ pub fn curve(path: &Path, rows: &[SizeRow], sweep: &Sweep, note: &str) -> PlotRe
             .collect();
         chart
             .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))?
-            .label(format!("{} (mean of {} seeds per K)", condition.name(), sweep.seeds))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+            .label(format!(
+                "{} (mean of {} seeds per K)",
+                condition.name(),
+                sweep.seeds
+            ))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+            });
         chart.draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))?;
     }
     if let Some(f) = floor {
@@ -69,9 +79,15 @@ pub fn curve(path: &Path, rows: &[SizeRow], sweep: &Sweep, note: &str) -> PlotRe
             })
             .collect();
         chart
-            .draw_series(dashes.into_iter().map(|d| PathElement::new(d, grey.stroke_width(2))))?
+            .draw_series(
+                dashes
+                    .into_iter()
+                    .map(|d| PathElement::new(d, grey.stroke_width(2))),
+            )?
             .label(format!("memoryless floor (W = 0, {} units)", f.units))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], grey.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], grey.stroke_width(2))
+            });
     }
     chart
         .configure_series_labels()
@@ -97,15 +113,26 @@ pub fn heatmap(path: &Path, rows: &[SizeRow], sweep: &Sweep, note: &str) -> Plot
     root.fill(&WHITE)?;
     let font = ("sans-serif", 14).into_font();
     root.draw(&Text::new(
-        format!("Mean greedy success over {} seeds{note} (frame: K held)", sweep.seeds),
+        format!(
+            "Mean greedy success over {} seeds{note} (frame: K held)",
+            sweep.seeds
+        ),
         (10, 14),
         ("sans-serif", 15).into_font(),
     ))?;
     for (j, k) in sweep.routes.iter().enumerate() {
         let x = left as i32 + j as i32 * cell_w as i32 + 40;
-        root.draw(&Text::new(format!("K = {k}"), (x, top as i32 - 22), font.clone()))?;
+        root.draw(&Text::new(
+            format!("K = {k}"),
+            (x, top as i32 - 22),
+            font.clone(),
+        ))?;
     }
-    root.draw(&Text::new("condition, units", (10, top as i32 - 22), font.clone()))?;
+    root.draw(&Text::new(
+        "condition, units",
+        (10, top as i32 - 22),
+        font.clone(),
+    ))?;
     for (i, r) in rows.iter().enumerate() {
         let y = top as i32 + i as i32 * cell_h as i32;
         root.draw(&Text::new(

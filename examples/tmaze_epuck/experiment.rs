@@ -187,11 +187,12 @@ pub fn run(spec: &RunSpec, progress: &(dyn Fn(u64) + Sync)) -> resq::Result<RunR
                 .iter()
                 .rposition(|&s| start_decision >= s)
                 .unwrap_or(0);
+            // The same number of paths per cue in every stage.
             let recorded = trajectories
                 .iter()
-                .filter(|t: &&Trajectory| t.stage == stage)
+                .filter(|t: &&Trajectory| t.stage == stage && t.cue == ep.cue)
                 .count();
-            if recorded < PATHS_PER_STAGE {
+            if recorded < (PATHS_PER_STAGE / routes).max(1) {
                 trajectories.push(Trajectory {
                     stage,
                     cue: ep.cue,
@@ -231,11 +232,7 @@ pub fn run(spec: &RunSpec, progress: &(dyn Fn(u64) + Sync)) -> resq::Result<RunR
 pub fn last_phase_start(schedule: &EpsilonSchedule) -> u64 {
     let switches = schedule.switches();
     let phases = schedule.values().len();
-    if phases >= 2 {
-        switches[phases - 2]
-    } else {
-        0
-    }
+    if phases >= 2 { switches[phases - 2] } else { 0 }
 }
 
 /// Per cue, the success rate of the episodes that started at or after `from` (NaN for a

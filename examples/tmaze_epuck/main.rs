@@ -192,7 +192,9 @@ pub(crate) fn checked_threads(threads: Option<usize>) -> Result<usize, String> {
     let threads =
         threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     if !(1..=MAX_THREADS).contains(&threads) {
-        return Err(format!("--threads must be in 1 ..= {MAX_THREADS}, not {threads}"));
+        return Err(format!(
+            "--threads must be in 1 ..= {MAX_THREADS}, not {threads}"
+        ));
     }
     Ok(threads)
 }
@@ -299,7 +301,11 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
                     "--window {} with --retrain-every {}{} needs about {:.1} GiB for the runs in flight, more than {} GiB: use a smaller --window (at most --decisions is ever used) or a larger --retrain-every",
                     cli.window,
                     cli.retrain_every,
-                    if cli.batch_window { " --batch-window" } else { "" },
+                    if cli.batch_window {
+                        " --batch-window"
+                    } else {
+                        ""
+                    },
                     bytes as f64 / (1u128 << 30) as f64,
                     MAX_WINDOW_BYTES >> 30
                 ));
@@ -404,23 +410,48 @@ fn write_outputs(
         settings,
         &stats,
     )?;
-    plots::fig5(&out.join("fig5.svg"), &conditions, results)?;
+    let schedule = &plan.specs[0].agent.epsilon;
+    let context = plots::FigureContext {
+        note: if cli.quick {
+            " (smoke test)".into()
+        } else {
+            String::new()
+        },
+        switches: schedule
+            .switches()
+            .iter()
+            .copied()
+            .zip(schedule.values().iter().skip(1).copied())
+            .collect(),
+        routes: plan.task.routes(),
+    };
+    plots::fig5(&out.join("fig5.svg"), &conditions, results, &context)?;
     plots::fig6_trajectories(
         &out.join("fig6_trajectories.svg"),
         &plan.task.arena,
         &conditions,
         results,
         plan.decisions,
+        &context,
     )?;
     let pca_source = results
         .iter()
         .find(|r| r.condition == Condition::Esn && r.states.is_some())
         .or_else(|| results.iter().find(|r| r.states.is_some()));
     if let Some(r) = pca_source {
+        let source = format!(
+            "{} run {} (seed {}) after {} decisions",
+            r.condition.name(),
+            r.run,
+            r.seed,
+            plan.decisions
+        );
         plots::fig6_pca(
             &out.join("fig6_pca.svg"),
             r.condition,
+            &source,
             r.states.as_ref().expect("checked"),
+            &context,
         )?;
     }
     if cli.save_agents {
@@ -472,9 +503,9 @@ fn main() -> ExitCode {
     }
     if let Some(check) = cli.check {
         let result = match check {
-            Check::Scripted => tools::scripted(),
-            Check::Bfs => tools::search(),
-            Check::BenchEnv => tools::bench(),
+            Check::Scripted => tools::scripted(cli.routes),
+            Check::Bfs => tools::search(cli.routes),
+            Check::BenchEnv => tools::bench(cli.routes),
         };
         return match result {
             Ok(()) => ExitCode::SUCCESS,
@@ -632,15 +663,30 @@ mod tests {
             digest(&results)
         };
         assert_eq!(run(&[]), BEFORE_K_ROUTES);
-        assert_eq!(run(&["--routes", "2", "--cue-encoding", "levels"]), BEFORE_K_ROUTES);
+        assert_eq!(
+            run(&["--routes", "2", "--cue-encoding", "levels"]),
+            BEFORE_K_ROUTES
+        );
     }
 
     #[test]
     fn k_route_runs_learn_every_route_input_and_report_per_route() {
         for (routes, encoding, inputs) in [("3", "levels", 10), ("4", "one-hot", 13)] {
             let cli = Cli::parse_from([
-                "tmaze_epuck", "--quiet", "--decisions", "4000", "--runs", "1", "--conditions",
-                "esn", "--routes", routes, "--cue-encoding", encoding, "--eval-episodes", "8",
+                "tmaze_epuck",
+                "--quiet",
+                "--decisions",
+                "4000",
+                "--runs",
+                "1",
+                "--conditions",
+                "esn",
+                "--routes",
+                routes,
+                "--cue-encoding",
+                encoding,
+                "--eval-episodes",
+                "8",
             ]);
             let plan = plan(&cli).unwrap();
             assert_eq!(plan.specs[0].agent.reservoir.inputs, inputs);
@@ -691,17 +737,31 @@ mod tests {
             (vec!["--runs", "18446744073709551615"], "--runs"),
             (vec!["--eval-episodes", "1000000000000"], "--eval-episodes"),
             (
-                vec!["--window", "18446744073709551615", "--retrain-every", "1", "--batch-window"],
+                vec![
+                    "--window",
+                    "18446744073709551615",
+                    "--retrain-every",
+                    "1",
+                    "--batch-window",
+                ],
                 "--window",
             ),
             (vec!["--threads", "100000"], "--threads"),
         ] {
-            let mut full = vec!["tmaze_epuck", "--quiet", "--out", "/nonexistent/never/written"];
+            let mut full = vec![
+                "tmaze_epuck",
+                "--quiet",
+                "--out",
+                "/nonexistent/never/written",
+            ];
             full.extend(args.iter());
             let started = Instant::now();
             let err = execute(&Cli::try_parse_from(&full).expect("parses")).unwrap_err();
             assert!(err.contains(flag), "{args:?}: {err}");
-            assert!(started.elapsed().as_secs_f64() < 5.0, "{args:?} was refused late");
+            assert!(
+                started.elapsed().as_secs_f64() < 5.0,
+                "{args:?} was refused late"
+            );
         }
         // The paper's own settings stay well inside the bounds.
         let paper = plan(&Cli::parse_from(["tmaze_epuck"])).unwrap();

@@ -88,7 +88,12 @@ mod tests {
             };
             let found = bfs::search(&task, start, &bfs_config).unwrap();
             let lengths: Vec<usize> = (0..k)
-                .map(|r| found.for_cue(r).unwrap_or_else(|| panic!("K {k} route {r}")).len())
+                .map(|r| {
+                    found
+                        .for_cue(r)
+                        .unwrap_or_else(|| panic!("K {k} route {r}"))
+                        .len()
+                })
                 .collect();
             let (min, max) = (
                 *lengths.iter().min().unwrap(),
@@ -118,11 +123,18 @@ mod tests {
                     // so no route can have diverged from another yet.
                     if d < task.forced_steps + 5 {
                         let p = env.pose();
-                        assert!(p.y > task.arena.obstacles[0].y_min, "K {k} route {r}: {p:?}");
+                        assert!(
+                            p.y > task.arena.obstacles[0].y_min,
+                            "K {k} route {r}: {p:?}"
+                        );
                         assert!(p.x.abs() < CORRIDOR_HALF_WIDTH, "K {k} route {r}: {p:?}");
                     }
                 }
-                assert_eq!(status, Status::Terminated { success: true }, "K {k} route {r}");
+                assert_eq!(
+                    status,
+                    Status::Terminated { success: true },
+                    "K {k} route {r}"
+                );
                 assert_eq!(env.passing_side(), Some(r));
             }
         }
@@ -174,7 +186,11 @@ mod tests {
                 let (status, _) = drive(&mut env, taken, 1);
                 // In the goal strip of the wrong lane the robot can neither win nor turn
                 // round: the episode runs on to the limit (or a wall).
-                assert_ne!(status, Status::Terminated { success: true }, "K {k} cue {cue}");
+                assert_ne!(
+                    status,
+                    Status::Terminated { success: true },
+                    "K {k} cue {cue}"
+                );
                 assert_eq!(env.passing_side(), Some(taken));
                 let mut env = TMaze::new(TaskConfig {
                     cue: Some(cue),
@@ -234,7 +250,11 @@ mod tests {
                 let mut obs = vec![0.0; 9];
                 env.reset(&mut resq::seeded_rng(0), &mut obs).unwrap();
                 let level = 1.5 - 3.0 * cue as f64 / (k - 1) as f64;
-                assert!((obs[8] - level).abs() < 1e-12, "K {k} cue {cue}: {}", obs[8]);
+                assert!(
+                    (obs[8] - level).abs() < 1e-12,
+                    "K {k} cue {cue}: {}",
+                    obs[8]
+                );
                 assert!((-1.5..=1.5).contains(&obs[8]));
                 let mut env = TMaze::new(TaskConfig {
                     cue: Some(cue),
@@ -249,13 +269,23 @@ mod tests {
                 let expect: Vec<f64> = (0..k).map(|r| if r == cue { 1.5 } else { 0.0 }).collect();
                 assert_eq!(&obs[8..], &expect[..]);
                 for _ in 0..3 {
-                    env.step(Action::Forward.index(), &mut rng, &mut obs).unwrap();
+                    env.step(Action::Forward.index(), &mut rng, &mut obs)
+                        .unwrap();
                 }
-                assert!(obs[8..].iter().all(|&v| v == 0.0), "cue off after the forced steps");
+                assert!(
+                    obs[8..].iter().all(|&v| v == 0.0),
+                    "cue off after the forced steps"
+                );
             }
         }
         assert!(Arena::with_routes(1).is_err() && Arena::with_routes(MAX_ROUTES + 1).is_err());
-        assert!(TMaze::new(TaskConfig { cue: Some(3), ..TaskConfig::with_routes(3).unwrap() }).is_err());
+        assert!(
+            TMaze::new(TaskConfig {
+                cue: Some(3),
+                ..TaskConfig::with_routes(3).unwrap()
+            })
+            .is_err()
+        );
     }
 
     #[test]
@@ -269,6 +299,9 @@ mod tests {
             counts[env.cue()] += 1;
         }
         // 500 expected per route, std ≈ 19.
-        assert!(counts.iter().all(|&c| (420..580).contains(&c)), "{counts:?}");
+        assert!(
+            counts.iter().all(|&c| (420..580).contains(&c)),
+            "{counts:?}"
+        );
     }
 }

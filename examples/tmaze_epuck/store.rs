@@ -51,8 +51,7 @@ pub fn read_definition(out: &Path) -> Result<Sweep, String> {
     let path = out.join("sweep.json");
     let text =
         std::fs::read_to_string(&path).map_err(|e| format!("reading {}: {e}", path.display()))?;
-    let v: Value =
-        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     Sweep::from_json(&v)
 }
 
@@ -80,7 +79,8 @@ pub fn read_shard(path: &Path) -> Result<ShardFile, String> {
     while offset < bytes.len() {
         line_no += 1;
         let end = bytes[offset..].iter().position(|&b| b == b'\n');
-        let parsed = end.and_then(|e| serde_json::from_slice::<Value>(&bytes[offset..offset + e]).ok());
+        let parsed =
+            end.and_then(|e| serde_json::from_slice::<Value>(&bytes[offset..offset + e]).ok());
         match (end, parsed) {
             (Some(e), Some(v)) if v.get("trial").is_some_and(Value::is_u64) => {
                 records.push(v);

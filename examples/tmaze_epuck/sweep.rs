@@ -165,9 +165,11 @@ impl Sweep {
                 0 => None,
                 n => Some(n),
             },
-            decisions_per_route: args
-                .decisions_per_route
-                .unwrap_or(if q { 15_000 } else { 165_000 }),
+            decisions_per_route: args.decisions_per_route.unwrap_or(if q {
+                15_000
+            } else {
+                165_000
+            }),
             eval_per_route: args.eval_per_route.unwrap_or(if q { 10 } else { 100 }),
             cue_encoding: args.cue_encoding,
             quick: q,
@@ -178,7 +180,11 @@ impl Sweep {
                 "--units / --floor-units: {bad} is outside 1 ..= {MAX_UNITS} (the readout's sums grow with units²)"
             ));
         }
-        if let Some(&bad) = sweep.routes.iter().find(|&&k| !(2..=MAX_ROUTES).contains(&k)) {
+        if let Some(&bad) = sweep
+            .routes
+            .iter()
+            .find(|&&k| !(2..=MAX_ROUTES).contains(&k))
+        {
             return Err(format!("--routes: {bad} is outside 2 ..= {MAX_ROUTES}"));
         }
         if sweep.seeds == 0 || sweep.seed.checked_add(sweep.seeds as u64).is_none() {
@@ -199,8 +205,8 @@ impl Sweep {
         }
         let trials = (sweep.units.len() * sweep.conditions.len()
             + usize::from(sweep.floor_units.is_some()))
-            .saturating_mul(sweep.routes.len())
-            .saturating_mul(sweep.seeds);
+        .saturating_mul(sweep.routes.len())
+        .saturating_mul(sweep.seeds);
         if trials > MAX_TRIALS {
             return Err(format!(
                 "the sweep defines {trials} trials, more than {MAX_TRIALS}: fewer --units, --routes or --seeds"
@@ -276,7 +282,11 @@ impl Sweep {
                 .as_array()
                 .ok_or(format!("sweep.json: {name} is not a list"))?
                 .iter()
-                .map(|x| x.as_u64().map(|x| x as usize).ok_or(format!("sweep.json: {name}")))
+                .map(|x| {
+                    x.as_u64()
+                        .map(|x| x as usize)
+                        .ok_or(format!("sweep.json: {name}"))
+                })
                 .collect()
         };
         let u64_of = |name: &str| field(name)?.as_u64().ok_or(format!("sweep.json: {name}"));
@@ -422,7 +432,8 @@ pub fn resolve_shard(
     }
     if let Some(index) = env("JOB_COMPLETION_INDEX") {
         let index = parse("JOB_COMPLETION_INDEX", &index)?;
-        let count = shards.ok_or("JOB_COMPLETION_INDEX is set: give the number of shards with --shards N")?;
+        let count = shards
+            .ok_or("JOB_COMPLETION_INDEX is set: give the number of shards with --shards N")?;
         return checked(index, count, "JOB_COMPLETION_INDEX");
     }
     if shards.is_some() {
@@ -459,11 +470,9 @@ fn progress_bar(total: u64, done: u64, visible: bool) -> ProgressBar {
     };
     let bar = ProgressBar::with_draw_target(Some(total), target);
     bar.set_style(
-        ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} trials  ETA {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} trials  ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
     );
     bar.set_position(done);
     bar.reset_eta();
@@ -520,8 +529,8 @@ pub fn execute_with_env(
     let started = std::time::Instant::now();
     pool.install(|| {
         todo.par_iter().try_for_each(|&i| {
-            let result = experiment::run(&specs[i], &|_| {})
-                .map_err(|e| format!("trial {i}: {e}"))?;
+            let result =
+                experiment::run(&specs[i], &|_| {}).map_err(|e| format!("trial {i}: {e}"))?;
             let line = record(&sweep, &hash, &trials[i], &result);
             writer
                 .lock()

@@ -273,7 +273,11 @@ impl TaskConfig {
         if let Some(cue) = self.cue
             && cue >= self.routes()
         {
-            return Err(invalid("cue", cue as f64, "a route index below the number of routes"));
+            return Err(invalid(
+                "cue",
+                cue as f64,
+                "a route index below the number of routes",
+            ));
         }
         if self.forced_steps >= self.max_decisions {
             return Err(invalid(

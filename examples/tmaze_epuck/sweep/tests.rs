@@ -30,7 +30,14 @@ fn no_env(_: &str) -> Option<String> {
 
 /// The quick sweep in this process, all trials: its merged outputs.
 fn one_process(out: &Path) -> (Vec<Value>, Value) {
-    let a = args(&["--quick", "--quiet", "--threads", "2", "--out", out.to_str().unwrap()]);
+    let a = args(&[
+        "--quick",
+        "--quiet",
+        "--threads",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     execute_with_env(&a, &no_env).expect("one-process sweep");
     results(out)
 }
@@ -46,11 +53,16 @@ const WORKER_ARGS: &str = "RESQ_SWEEP_WORKER_ARGS";
 /// Starts this test binary as a separate sweep process (through [`shard_worker`]).
 fn spawn_worker(sweep_args: &str, env: &[(&str, &str)]) -> std::process::Child {
     let mut cmd = Command::new(std::env::current_exe().unwrap());
-    cmd.args(["--exact", "sweep::tests::shard_worker", "--ignored", "--quiet"])
-        .env(WORKER_ARGS, sweep_args)
-        .env_remove("SLURM_ARRAY_TASK_ID")
-        .env_remove("JOB_COMPLETION_INDEX")
-        .stdout(std::process::Stdio::null());
+    cmd.args([
+        "--exact",
+        "sweep::tests::shard_worker",
+        "--ignored",
+        "--quiet",
+    ])
+    .env(WORKER_ARGS, sweep_args)
+    .env_remove("SLURM_ARRAY_TASK_ID")
+    .env_remove("JOB_COMPLETION_INDEX")
+    .stdout(std::process::Stdio::null());
     for (k, v) in env {
         cmd.env(k, v);
     }
@@ -87,7 +99,10 @@ fn three_shard_processes_merge_to_the_one_process_result() {
                 ("SLURM_ARRAY_TASK_MIN", "0"),
             ],
         ),
-        spawn_worker(&format!("{common} --shards 3"), &[("JOB_COMPLETION_INDEX", "2")]),
+        spawn_worker(
+            &format!("{common} --shards 3"),
+            &[("JOB_COMPLETION_INDEX", "2")],
+        ),
     ];
     for c in &mut children {
         assert!(c.wait().unwrap().success());
@@ -97,7 +112,11 @@ fn three_shard_processes_merge_to_the_one_process_result() {
     for i in 0..3 {
         let lines = std::fs::read_to_string(sharded.join(format!("trials-{i}.jsonl"))).unwrap();
         let n = lines.lines().count();
-        assert_eq!(n, (total + 2 - i) / 3, "shard {i} holds its own trials only");
+        assert_eq!(
+            n,
+            (total + 2 - i) / 3,
+            "shard {i} holds its own trials only"
+        );
         for l in lines.lines() {
             let v: Value = serde_json::from_str(l).unwrap();
             assert_eq!(v["trial"].as_u64().unwrap() as usize % 3, i);
@@ -115,7 +134,10 @@ fn three_shard_processes_merge_to_the_one_process_result() {
     assert!(crate::capacity::merge_command(&same_as(&single)).is_ok());
     // And the check can fail: one trial's result changed in the reference.
     let trials = std::fs::read_to_string(merged_path(&single)).unwrap();
-    let mut lines: Vec<Value> = trials.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let mut lines: Vec<Value> = trials
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     lines[3]["episodes"] = serde_json::json!(1);
     let text: String = lines.iter().map(|v| format!("{v}\n")).collect();
     std::fs::write(merged_path(&single), text).unwrap();
@@ -141,7 +163,11 @@ fn truncated_and_killed_shards_resume_to_the_same_result() {
     std::fs::write(cut.join("trials-0.jsonl"), &text).unwrap();
     let err = crate::capacity::merge(&cut).unwrap_err();
     assert!(err.contains("line 6 is truncated"), "{err}");
-    let (done, note) = store::load_and_repair(&cut.join("trials-0.jsonl"), &expected.1["sweep"].as_str().unwrap()).unwrap();
+    let (done, note) = store::load_and_repair(
+        &cut.join("trials-0.jsonl"),
+        &expected.1["sweep"].as_str().unwrap(),
+    )
+    .unwrap();
     assert_eq!(done.len(), 5);
     assert!(note.unwrap().contains("line 6 was cut off"));
     let report = execute_with_env(
@@ -149,13 +175,22 @@ fn truncated_and_killed_shards_resume_to_the_same_result() {
         &no_env,
     )
     .unwrap();
-    assert!(report.contains(&format!("{} trials run, 5 already recorded", lines.len() - 5)), "{report}");
+    assert!(
+        report.contains(&format!(
+            "{} trials run, 5 already recorded",
+            lines.len() - 5
+        )),
+        "{report}"
+    );
     assert_eq!(results(&cut), expected);
 
     // A real kill: a worker process stopped once it has recorded two trials.
     let killed = temp_dir("killed");
     let mut child = spawn_worker(
-        &format!("--quick --quiet --threads 1 --out {}", killed.to_str().unwrap()),
+        &format!(
+            "--quick --quiet --threads 1 --out {}",
+            killed.to_str().unwrap()
+        ),
         &[],
     );
     let file = killed.join("trials-0.jsonl");
@@ -168,7 +203,10 @@ fn truncated_and_killed_shards_resume_to_the_same_result() {
     child.kill().unwrap();
     child.wait().unwrap();
     let recorded = std::fs::read_to_string(&file).unwrap().lines().count();
-    assert!(recorded >= 2 && recorded < lines.len(), "killed after {recorded} trials");
+    assert!(
+        recorded >= 2 && recorded < lines.len(),
+        "killed after {recorded} trials"
+    );
     execute_with_env(
         &args(&["--quick", "--quiet", "--out", killed.to_str().unwrap()]),
         &no_env,
@@ -206,11 +244,21 @@ fn merge_rejects_missing_foreign_and_conflicting_trials() {
     });
     std::fs::write(out.join("trials-7.jsonl"), format!("{changed}\n")).unwrap();
     let err = crate::capacity::merge(&out).unwrap_err();
-    assert!(err.contains("recorded twice with different results"), "{err}");
+    assert!(
+        err.contains("recorded twice with different results"),
+        "{err}"
+    );
     std::fs::remove_file(out.join("trials-7.jsonl")).unwrap();
     // A rerun with another definition in the same directory is refused.
     let err = execute_with_env(
-        &args(&["--quick", "--quiet", "--seeds", "3", "--out", out.to_str().unwrap()]),
+        &args(&[
+            "--quick",
+            "--quiet",
+            "--seeds",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
         &no_env,
     )
     .unwrap_err();
@@ -227,7 +275,11 @@ fn shard_selection_from_the_flag_slurm_and_kubernetes() {
     let shard = |index, count| Ok(Some(Shard { index, count }));
     assert_eq!(resolve_shard(Some("2/5"), None, &no_env), shard(2, 5));
     assert_eq!(resolve_shard(None, None, &no_env), Ok(None));
-    let slurm = env(&[("SLURM_ARRAY_TASK_ID", "4"), ("SLURM_ARRAY_TASK_COUNT", "4"), ("SLURM_ARRAY_TASK_MIN", "1")]);
+    let slurm = env(&[
+        ("SLURM_ARRAY_TASK_ID", "4"),
+        ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ("SLURM_ARRAY_TASK_MIN", "1"),
+    ]);
     assert_eq!(resolve_shard(None, None, &slurm), shard(3, 4));
     // The flag wins over the scheduler's variables.
     assert_eq!(resolve_shard(Some("0/2"), None, &slurm), shard(0, 2));
@@ -241,9 +293,19 @@ fn shard_selection_from_the_flag_slurm_and_kubernetes() {
         (None, None, env(&[("JOB_COMPLETION_INDEX", "1")])),
         (None, Some(3), env(&[])),
         (None, None, env(&[("SLURM_ARRAY_TASK_ID", "1")])),
-        (None, None, env(&[("SLURM_ARRAY_TASK_ID", "5"), ("SLURM_ARRAY_TASK_COUNT", "4")])),
+        (
+            None,
+            None,
+            env(&[
+                ("SLURM_ARRAY_TASK_ID", "5"),
+                ("SLURM_ARRAY_TASK_COUNT", "4"),
+            ]),
+        ),
     ] {
-        assert!(resolve_shard(flag, shards, &vars).is_err(), "{flag:?} {shards:?}");
+        assert!(
+            resolve_shard(flag, shards, &vars).is_err(),
+            "{flag:?} {shards:?}"
+        );
     }
 }
 
@@ -261,7 +323,11 @@ fn trial_streams_differ_across_sizes_routes_and_conditions() {
     // seed would draw the same leading biases at every size).
     let bias = |t: &Trial| {
         let spec = sweep.spec(t).unwrap();
-        let r = spec.agent.reservoir.build(&mut resq::seeded_rng(spec.agent.seed)).unwrap();
+        let r = spec
+            .agent
+            .reservoir
+            .build(&mut resq::seeded_rng(spec.agent.seed))
+            .unwrap();
         r.bias()[..25].to_vec()
     };
     let by_size: Vec<Vec<f64>> = [25, 400, 800]
@@ -271,7 +337,14 @@ fn trial_streams_differ_across_sizes_routes_and_conditions() {
     assert_ne!(by_size[0], by_size[1]);
     assert_ne!(by_size[1], by_size[2]);
     // The connectivity rule: mean in-degree 40, dense below 40 units.
-    let density = |u: usize| sweep.spec(trials.iter().find(|t| t.units == u).unwrap()).unwrap().agent.reservoir.density;
+    let density = |u: usize| {
+        sweep
+            .spec(trials.iter().find(|t| t.units == u).unwrap())
+            .unwrap()
+            .agent
+            .reservoir
+            .density
+    };
     assert_eq!(density(25), 1.0);
     assert_eq!(density(400), 0.1);
     assert_eq!(density(800), 0.05);
@@ -279,7 +352,9 @@ fn trial_streams_differ_across_sizes_routes_and_conditions() {
     assert_eq!(sweep.decisions(2), 330_000);
     assert_eq!(sweep.decisions(3), 496_000);
     assert_eq!(sweep.decisions(6), 990_000);
-    let k6 = sweep.spec(trials.iter().find(|t| t.routes == 6).unwrap()).unwrap();
+    let k6 = sweep
+        .spec(trials.iter().find(|t| t.routes == 6).unwrap())
+        .unwrap();
     assert_eq!(k6.agent.epsilon.switches().last(), Some(&990_000));
     assert_eq!(k6.eval_episodes, 600);
 }
@@ -295,8 +370,14 @@ fn sweep_bounds_are_errors_naming_the_flag() {
         (vec!["--seeds", "0"], "--seeds"),
         (vec!["--seed", "18446744073709551615"], "--seed"),
         (vec!["--decisions-per-route", "0"], "--decisions-per-route"),
-        (vec!["--decisions-per-route", "18446744073709551615"], "--decisions-per-route"),
-        (vec!["--eval-per-route", "1000000000000"], "--eval-per-route"),
+        (
+            vec!["--decisions-per-route", "18446744073709551615"],
+            "--decisions-per-route",
+        ),
+        (
+            vec!["--eval-per-route", "1000000000000"],
+            "--eval-per-route",
+        ),
         (vec!["--seeds", "1000000000"], "trials"),
         (vec!["--threads", "100000"], "--threads"),
         (vec!["--shard", "4/4"], "--shard"),
