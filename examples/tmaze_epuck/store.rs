@@ -201,13 +201,8 @@ impl Appender {
     }
 }
 
-/// Every shard file's records in `out`, checked: none truncated, all of sweep `hash`,
-/// duplicates identical apart from timing. Keyed by trial index.
-///
-/// # Errors
-///
-/// A message naming the file and line at fault.
-pub fn read_all(out: &Path, hash: &str) -> Result<BTreeMap<usize, Value>, String> {
+/// The shard files in `out`, by name.
+fn shard_files(out: &Path) -> Result<Vec<PathBuf>, String> {
     let mut names: Vec<PathBuf> = std::fs::read_dir(out)
         .map_err(|e| format!("reading {}: {e}", out.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -218,8 +213,39 @@ pub fn read_all(out: &Path, hash: &str) -> Result<BTreeMap<usize, Value>, String
         })
         .collect();
     names.sort();
+    Ok(names)
+}
+
+/// The trials recorded in the other shard files of `out` (complete lines only), so that a
+/// rerun with another number of shards, or an extra process, does not redo them.
+///
+/// # Errors
+///
+/// As [`read_shard`], or a message if a record belongs to another sweep.
+pub fn recorded_elsewhere(
+    out: &Path,
+    own: &Path,
+    hash: &str,
+) -> Result<std::collections::BTreeSet<usize>, String> {
+    let mut done = std::collections::BTreeSet::new();
+    for path in shard_files(out)?.into_iter().filter(|p| p != own) {
+        for (n, r) in read_shard(&path)?.records.iter().enumerate() {
+            check_hash(&path, n + 1, r, hash)?;
+            done.insert(trial_index(r));
+        }
+    }
+    Ok(done)
+}
+
+/// Every shard file's records in `out`, checked: none truncated, all of sweep `hash`,
+/// duplicates identical apart from timing. Keyed by trial index.
+///
+/// # Errors
+///
+/// A message naming the file and line at fault.
+pub fn read_all(out: &Path, hash: &str) -> Result<BTreeMap<usize, Value>, String> {
     let mut all = BTreeMap::new();
-    for path in names {
+    for path in shard_files(out)? {
         let file = read_shard(&path)?;
         if let Some((line, _)) = file.truncated {
             return Err(format!(

@@ -509,7 +509,8 @@ pub fn execute_with_env(
     let hash = sweep.hash();
     let Shard { index, count } = shard.unwrap_or(Shard { index: 0, count: 1 });
     let path = store::shard_path(out, index);
-    let (done, note) = store::load_and_repair(&path, &hash)?;
+    let (mut done, note) = store::load_and_repair(&path, &hash)?;
+    done.extend(store::recorded_elsewhere(out, &path, &hash)?);
     if let Some(note) = &note {
         eprintln!("{note}");
     }
@@ -542,7 +543,7 @@ pub fn execute_with_env(
     })?;
     bar.finish_and_clear();
     let mut report = format!(
-        "shard {index}/{count}: {} trials run, {} already recorded, {:.1} s, in {}",
+        "shard {index}/{count}: {} trials run, {} already recorded (in any shard file), {:.1} s, in {}",
         todo.len(),
         mine.len() - todo.len(),
         started.elapsed().as_secs_f64(),

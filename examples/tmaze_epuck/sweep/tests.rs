@@ -123,6 +123,13 @@ fn three_shard_processes_merge_to_the_one_process_result() {
         }
     }
     assert!(!merged_path(&sharded).exists(), "a shard does not merge");
+    // Rerun with another number of shards: every trial is found in some shard file.
+    let report = execute_with_env(
+        &args(&["--quick", "--quiet", "--shard", "1/2", "--out", out]),
+        &no_env,
+    )
+    .unwrap();
+    assert!(report.contains("0 trials run"), "{report}");
     crate::capacity::merge(&sharded).unwrap();
     let got = results(&sharded);
     assert_eq!(got.0.len(), total);
