@@ -107,18 +107,20 @@ pub fn rows(sweep: &Sweep, records: &[Value]) -> Vec<SizeRow> {
         .collect()
 }
 
-/// Checks that `records` are exactly the trials of `sweep`, with matching parameters.
+/// Checks that `records` are exactly the trials of `sweep` (or, with `allow_incomplete`,
+/// some of them), with matching parameters; returns the missing trial indices.
 fn check_complete(
     sweep: &Sweep,
     records: &std::collections::BTreeMap<usize, Value>,
-) -> Result<(), String> {
+    allow_incomplete: bool,
+) -> Result<Vec<usize>, String> {
     let trials = sweep.trials();
     let missing: Vec<usize> = trials
         .iter()
         .map(|t| t.index)
         .filter(|i| !records.contains_key(i))
         .collect();
-    if !missing.is_empty() {
+    if !missing.is_empty() && !allow_incomplete {
         let shown: Vec<String> = missing.iter().take(10).map(usize::to_string).collect();
         return Err(format!(
             "{} of {} trials are missing (e.g. {}): run the shards that hold them first",
@@ -133,7 +135,7 @@ fn check_complete(
             trials.len()
         ));
     }
-    for t in &trials {
+    for t in trials.iter().filter(|t| records.contains_key(&t.index)) {
         let r = &records[&t.index];
         let expected = (
             t.units,
@@ -168,7 +170,7 @@ fn check_complete(
             ));
         }
     }
-    Ok(())
+    Ok(missing)
 }
 
 fn cell_json(c: &Cell) -> Value {
@@ -239,7 +241,7 @@ pub fn comparable(out: &Path) -> Result<(Vec<Value>, Value), String> {
 ///
 /// As [`merge`], or a message saying where the two differ.
 pub fn merge_command(args: &crate::sweep::MergeArgs) -> Result<String, String> {
-    let report = merge(&args.out)?;
+    let report = merge(&args.out, args.allow_incomplete)?;
     let Some(other) = &args.same_as else {
         return Ok(report);
     };
@@ -268,16 +270,18 @@ same results as {} ({} trials, capacity.json equal)",
 }
 
 /// Merges the shard files in `out`: checks, writes `trials.jsonl`, `capacity.json`,
-/// `capacity.svg` and `capacity_heatmap.svg`; returns the table.
+/// `capacity.svg` and `capacity_heatmap.svg`; returns the table. With
+/// `allow_incomplete`, missing trials are listed instead of refused.
 ///
 /// # Errors
 ///
 /// A message naming the file, line or trial that is missing or inconsistent.
-pub fn merge(out: &Path) -> Result<String, String> {
+pub fn merge(out: &Path, allow_incomplete: bool) -> Result<String, String> {
     let sweep = store::read_definition(out)?;
     let hash = sweep.hash();
     let records = store::read_all(out, &hash)?;
-    check_complete(&sweep, &records)?;
+    let missing = check_complete(&sweep, &records, allow_incomplete)?;
+    let total_trials = sweep.trials().len();
     let ordered: Vec<Value> = records.into_values().collect();
     let mut text = String::new();
     for r in &ordered {
@@ -313,13 +317,26 @@ pub fn merge(out: &Path) -> Result<String, String> {
         })).collect::<Vec<_>>(),
         "timing": {"trial_seconds_total": total, "largest_trial": largest},
     });
+    let mut capacity = capacity;
+    if !missing.is_empty() {
+        capacity["complete"] = json!(false);
+        capacity["missing_trials"] = json!(missing);
+    }
     let path = out.join("capacity.json");
     std::fs::write(
         &path,
         serde_json::to_string_pretty(&capacity).expect("JSON") + "\n",
     )
     .map_err(|e| format!("writing {}: {e}", path.display()))?;
-    let title_note = if sweep.quick { " (smoke test)" } else { "" };
+    let title_note = match (sweep.quick, missing.is_empty()) {
+        (true, _) => " (smoke test)".to_string(),
+        (false, true) => String::new(),
+        (false, false) => format!(
+            " (partial: {} of {total_trials} trials)",
+            total_trials - missing.len()
+        ),
+    };
+    let title_note = title_note.as_str();
     crate::capacity_plots::curve(&out.join("capacity.svg"), &rows, &sweep, title_note)
         .map_err(|e| format!("capacity.svg: {e}"))?;
     crate::capacity_plots::heatmap(&out.join("capacity_heatmap.svg"), &rows, &sweep, title_note)

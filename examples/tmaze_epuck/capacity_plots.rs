@@ -31,16 +31,34 @@ pub fn curve(path: &Path, rows: &[SizeRow], sweep: &Sweep, note: &str) -> PlotRe
         .margin(14)
         .x_label_area_size(40)
         .y_label_area_size(48)
-        .build_cartesian_2d((min_u / 1.3..max_u * 1.3).log_scale(), 0.0..k_max + 1.0)?;
+        .build_cartesian_2d((min_u / 1.3..max_u * 1.3).log_scale(), -0.3..k_max + 1.0)?;
     chart
         .configure_mesh()
         .x_desc("reservoir units (log scale)")
         .y_desc("capacity K (routes held)")
-        .x_label_formatter(&|x| format!("{x:.0}"))
+        .x_labels(0)
+        .x_label_formatter(&|_| String::new())
         .y_label_formatter(&|y| format!("{y:.0}"))
         .y_labels(k_max as usize + 2)
+        .disable_x_mesh()
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
+    // Ticks at the swept sizes only.
+    let mut sizes: Vec<usize> = rows.iter().map(|r| r.units).collect();
+    sizes.sort_unstable();
+    sizes.dedup();
+    for &u in &sizes {
+        let x = u as f64;
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(x, 0.0), (x, k_max + 1.0)],
+            RGBColor(225, 225, 225),
+        )))?;
+        chart.draw_series(std::iter::once(Text::new(
+            format!("{u}"),
+            (x / 1.06, -0.12),
+            ("sans-serif", 12).into_font(),
+        )))?;
+    }
     let floor = rows.iter().find(|r| {
         r.condition == Condition::Memoryless && !sweep.conditions.contains(&Condition::Memoryless)
     });

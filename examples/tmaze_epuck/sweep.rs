@@ -95,6 +95,10 @@ pub struct MergeArgs {
     /// (e.g. a one-process run of the same sweep)
     #[arg(long)]
     pub same_as: Option<PathBuf>,
+    /// Merge what is recorded even if trials are missing (a progress report of a running
+    /// sweep: capacity.json says which trials are missing, titles say "partial")
+    #[arg(long)]
+    pub allow_incomplete: bool,
 }
 
 /// A resolved sweep definition: what `sweep.json` holds and the hash covers.
@@ -551,7 +555,7 @@ pub fn execute_with_env(
     );
     if shard.is_none() {
         report.push('\n');
-        report.push_str(&crate::capacity::merge(out)?);
+        report.push_str(&crate::capacity::merge(out, false)?);
     } else {
         report.push_str(&format!(
             "\nwhen every shard has finished: cargo run --release --example tmaze_epuck -- merge --out {}",

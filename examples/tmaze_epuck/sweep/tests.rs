@@ -130,13 +130,14 @@ fn three_shard_processes_merge_to_the_one_process_result() {
     )
     .unwrap();
     assert!(report.contains("0 trials run"), "{report}");
-    crate::capacity::merge(&sharded).unwrap();
+    crate::capacity::merge(&sharded, false).unwrap();
     let got = results(&sharded);
     assert_eq!(got.0.len(), total);
     assert_eq!(got, expected);
     let same_as = |other: &Path| MergeArgs {
         out: sharded.clone(),
         same_as: Some(other.to_path_buf()),
+        allow_incomplete: false,
     };
     assert!(crate::capacity::merge_command(&same_as(&single)).is_ok());
     // And the check can fail: one trial's result changed in the reference.
@@ -168,7 +169,7 @@ fn truncated_and_killed_shards_resume_to_the_same_result() {
     let mut text: String = lines[..5].iter().map(|l| format!("{l}\n")).collect();
     text.push_str(&lines[5][..lines[5].len() / 2]);
     std::fs::write(cut.join("trials-0.jsonl"), &text).unwrap();
-    let err = crate::capacity::merge(&cut).unwrap_err();
+    let err = crate::capacity::merge(&cut, false).unwrap_err();
     assert!(err.contains("line 6 is truncated"), "{err}");
     let (done, note) = store::load_and_repair(
         &cut.join("trials-0.jsonl"),
@@ -234,12 +235,25 @@ fn merge_rejects_missing_foreign_and_conflicting_trials() {
     let lines: Vec<&str> = full.lines().collect();
     // Missing: drop the first trial.
     std::fs::write(&path, lines[1..].join("\n") + "\n").unwrap();
-    let err = crate::capacity::merge(&out).unwrap_err();
+    let err = crate::capacity::merge(&out, false).unwrap_err();
     assert!(err.contains("1 of 12 trials are missing"), "{err}");
+    // As a progress report, the rest merges and capacity.json names the missing trial.
+    crate::capacity::merge(&out, true).unwrap();
+    let partial: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("capacity.json")).unwrap()).unwrap();
+    assert_eq!(partial["complete"], false);
+    assert_eq!(partial["missing_trials"], serde_json::json!([0]));
+    assert_eq!(
+        std::fs::read_to_string(merged_path(&out))
+            .unwrap()
+            .lines()
+            .count(),
+        11
+    );
     // Another sweep's line.
     let foreign = lines[0].replace(r#""sweep":""#, r#""sweep":"x"#);
     std::fs::write(&path, format!("{}\n{foreign}\n", lines[1..].join("\n"))).unwrap();
-    let err = crate::capacity::merge(&out).unwrap_err();
+    let err = crate::capacity::merge(&out, false).unwrap_err();
     assert!(err.contains("another sweep definition"), "{err}");
     // The same trial twice with different results, in a second shard file.
     std::fs::write(&path, full.clone()).unwrap();
@@ -250,7 +264,7 @@ fn merge_rejects_missing_foreign_and_conflicting_trials() {
         v
     });
     std::fs::write(out.join("trials-7.jsonl"), format!("{changed}\n")).unwrap();
-    let err = crate::capacity::merge(&out).unwrap_err();
+    let err = crate::capacity::merge(&out, false).unwrap_err();
     assert!(
         err.contains("recorded twice with different results"),
         "{err}"
@@ -270,7 +284,7 @@ fn merge_rejects_missing_foreign_and_conflicting_trials() {
     )
     .unwrap_err();
     assert!(err.contains("defines another sweep"), "{err}");
-    assert!(crate::capacity::merge(&out).is_ok());
+    assert!(crate::capacity::merge(&out, false).is_ok());
     let _ = std::fs::remove_dir_all(&out);
 }
 
