@@ -1,7 +1,8 @@
-//! The T-maze arena: walls, the central obstacle, start and goal boxes, collisions, ray
-//! casting and the passing-side rule (DESIGN.md §4, "Arena" and "Episode").
+//! The arenas: the paper's T-maze (walls, the central obstacle, start and goal boxes) and
+//! the K-route lanes; collisions, ray casting and the route-taken (passing-side) rule.
 //!
-//! Units are cm; the origin is the arena centre, x east, y north.
+//! Units are cm, x east, y north; the origin is the paper arena's centre, and the middle of
+//! the lanes' bottom edge in the K-route arenas.
 
 /// An axis-aligned rectangle `[x_min, x_max] × [y_min, y_max]`.
 #[derive(Debug, Clone, Copy, PartialEq)]

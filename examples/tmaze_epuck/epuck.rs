@@ -1,5 +1,5 @@
 //! The e-puck robot: differential-drive kinematics with wheel slip, motor primitives and
-//! the geometry of its eight distance sensors (DESIGN.md §4, "Robot" and "Sensors").
+//! the geometry of its eight distance sensors.
 //!
 //! Units are cm, s and rad; headings are counter-clockwise from +x. Nothing here knows
 //! about the arena: [`Sensors::read`] takes the ray caster as a closure.

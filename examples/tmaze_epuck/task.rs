@@ -109,7 +109,7 @@ pub enum TrajectoryRecording {
     SubSteps,
 }
 
-/// Configuration of the task. `Default` is the paper (DESIGN.md §4).
+/// Configuration of the task. `Default` is the paper's task.
 ///
 /// | field | default | range | meaning |
 /// |---|---|---|---|
