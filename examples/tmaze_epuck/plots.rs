@@ -37,7 +37,9 @@ pub fn cue_colour(route: usize) -> RGBColor {
 }
 
 /// One line of a goals panel: its label, colour, and the goals of a run in a bin.
-type GoalSeries<'a> = (String, RGBColor, Box<dyn Fn(&RunResult, usize) -> f64 + 'a>);
+type GoalSeries<'a> = (String, RGBColor, GoalFn<'a>);
+/// The goals of a run in a bin.
+type GoalFn<'a> = Box<dyn Fn(&RunResult, usize) -> f64 + 'a>;
 
 /// What the figures say about the run they come from.
 #[derive(Debug, Clone)]
@@ -105,7 +107,7 @@ pub fn fig5(
         );
         let series: Vec<GoalSeries> = (0..k)
             .map(|cue| {
-                let goals: Box<dyn Fn(&RunResult, usize) -> f64> =
+                let goals: GoalFn =
                     Box::new(move |r: &RunResult, b: usize| f64::from(r.goals[b][cue]));
                 (cue_label(cue, k), cue_colour(cue), goals)
             })

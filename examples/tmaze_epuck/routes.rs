@@ -79,7 +79,7 @@ mod tests {
 
     #[test]
     fn shortest_paths_per_route_are_within_15_percent_and_set_the_episode_limit() {
-        for k in 3..=MAX_ROUTES {
+        for (k, &limit) in EPISODE_LIMITS.iter().enumerate().skip(3) {
             let task = noise_free(k);
             let start = bfs::mean_start(&task);
             let bfs_config = BfsConfig {
@@ -101,7 +101,7 @@ mod tests {
             );
             assert!(max as f64 <= 1.15 * min as f64, "K {k}: {lengths:?}");
             assert_eq!(
-                EPISODE_LIMITS[k],
+                limit,
                 (max as f64 * 60.0 / 25.0).round() as usize,
                 "K {k}: {lengths:?}"
             );
@@ -153,7 +153,7 @@ mod tests {
 
     #[test]
     fn the_steering_controller_takes_every_route_with_noise_on() {
-        for k in 3..=MAX_ROUTES {
+        for (k, &limit) in EPISODE_LIMITS.iter().enumerate().skip(3) {
             let task = TaskConfig::with_routes(k).unwrap();
             let mut env = TMaze::new(task).unwrap();
             for route in 0..k {
@@ -167,7 +167,7 @@ mod tests {
                         env.pose()
                     );
                     assert_eq!(env.passing_side(), Some(route));
-                    assert!(length <= EPISODE_LIMITS[k]);
+                    assert!(length <= limit);
                 }
             }
         }

@@ -173,7 +173,7 @@ fn truncated_and_killed_shards_resume_to_the_same_result() {
     assert!(err.contains("line 6 is truncated"), "{err}");
     let (done, note) = store::load_and_repair(
         &cut.join("trials-0.jsonl"),
-        &expected.1["sweep"].as_str().unwrap(),
+        expected.1["sweep"].as_str().unwrap(),
     )
     .unwrap();
     assert_eq!(done.len(), 5);
