@@ -7,21 +7,32 @@
 //! cargo run --release --example tmaze_epuck -- --quick # a short run, seconds
 //! cargo run --release --example tmaze_epuck -- --help
 //! cargo run --release --example tmaze_epuck -- --check bfs   # the task is solvable in 24–26 decisions
+//! cargo run --release --example tmaze_epuck -- --routes 4    # the K-route task, K = 4
+//! cargo run --release --example tmaze_epuck -- sweep         # capacity: sizes × K × seeds
+//! cargo run --release --example tmaze_epuck -- sweep --shard 0/3   # one shard; then `merge`
 //! ```
 //!
-//! Writes `goals.csv`, `episodes.csv`, `summary.json`, `fig5.svg`,
-//! `fig6_trajectories.svg` and `fig6_pca.svg` into `--out` (default `target/tmaze_epuck`).
+//! A run writes `goals.csv`, `episodes.csv`, `summary.json`, `fig5.svg`,
+//! `fig6_trajectories.svg` and `fig6_pca.svg` into `--out` (default `target/tmaze_epuck`);
+//! `sweep` and `merge` write `trials.jsonl`, `capacity.json`, `capacity.svg` and
+//! `capacity_heatmap.svg` into theirs (default `target/tmaze_sweep`).
 
 // The simulation modules offer a little more than the driver uses (accessors the tests and
 // the checks use); they are the task's API, not dead weight.
 #[allow(dead_code)]
 mod arena;
 mod bfs;
+mod capacity;
+mod capacity_plots;
 #[allow(dead_code)]
 mod epuck;
 mod experiment;
 mod output;
 mod plots;
+#[allow(dead_code)]
+mod routes;
+mod store;
+mod sweep;
 #[allow(dead_code)]
 mod task;
 mod tools;
@@ -37,14 +48,22 @@ use rayon::prelude::*;
 
 use epuck::SensorLayout;
 use experiment::{Condition, RunResult, RunSpec};
-use task::TaskConfig;
+use task::{CueEncoding, TaskConfig};
 
 /// Reproduces Antonelo & Schrauwen, "Learning navigation attractors for mobile robots
 /// with reinforcement learning and reservoir computing": the cued e-puck T-maze, ESN vs
 /// memoryless critic. Defaults are the paper's settings.
 #[derive(Debug, Clone, Parser)]
-#[command(version)]
+#[command(version, args_conflicts_with_subcommands = true)]
 struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    /// Routes K of the task: 2 is the paper's T-maze; 3 ..= 6 are K lanes behind a start corridor
+    #[arg(long, default_value_t = 2)]
+    routes: usize,
+    /// How the cue names the route: one input at K levels in [−1.5, 1.5], or K one-hot inputs at 1.5
+    #[arg(long, value_enum, default_value_t = CueEncoding::Levels)]
+    cue_encoding: CueEncoding,
     /// Independent runs per condition (seeds --seed, --seed + 1, …) [default: 10, --quick: 2]
     #[arg(long)]
     runs: Option<usize>,
@@ -112,6 +131,14 @@ struct Cli {
     check: Option<Check>,
 }
 
+#[derive(Debug, Clone, clap::Subcommand)]
+enum Command {
+    /// The capacity sweep: reservoir sizes × K routes × seeds (shardable, resumable)
+    Sweep(sweep::SweepArgs),
+    /// Combine a sharded sweep's trials-<I>.jsonl files into its results
+    Merge(sweep::MergeArgs),
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum Check {
     /// A fixed action sequence per cue, noise off and on
@@ -150,6 +177,42 @@ struct Plan {
 
 /// Longest run the command line accepts (memory for the episode log grows with it).
 const MAX_DECISIONS: u64 = 100_000_000;
+/// Most decisions of all runs together: every run's episode log (up to 12 bytes per
+/// decision) stays in memory until the outputs are written.
+const MAX_TOTAL_DECISIONS: u64 = 300_000_000;
+/// Most greedy evaluation episodes per agent (the evaluation keeps a report per episode).
+const MAX_EVAL_EPISODES: usize = 100_000;
+/// Most worker threads.
+const MAX_THREADS: usize = 256;
+/// Most memory the learning window of the runs in flight may take, bytes.
+const MAX_WINDOW_BYTES: u128 = 8 << 30;
+
+/// `--threads`, or all cores, checked against [`MAX_THREADS`].
+pub(crate) fn checked_threads(threads: Option<usize>) -> Result<usize, String> {
+    let threads =
+        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if !(1..=MAX_THREADS).contains(&threads) {
+        return Err(format!(
+            "--threads must be in 1 ..= {MAX_THREADS}, not {threads}"
+        ));
+    }
+    Ok(threads)
+}
+
+/// Upper bound of one run's learning-window memory: the samples of
+/// min(window, decisions) decisions (one state row each, and at most as much again in
+/// kept per-bin sums), plus, with batch eviction, one (n + 1)² sum per refit batch.
+fn window_bytes(agent: &resq::FittedQConfig, decisions: u64) -> u128 {
+    let n = agent.reservoir.units as u128 + 1;
+    let held = u128::from(agent.window.min(decisions));
+    let samples = 2 * held * (n + 2) * 8;
+    let batches = if agent.eviction == resq::WindowEviction::Batch {
+        (held / u128::from(agent.retrain_every.max(1)) + 1) * n * n * 8
+    } else {
+        0
+    };
+    samples + batches
+}
 
 fn plan(cli: &Cli) -> Result<Plan, String> {
     let runs = cli.runs.unwrap_or(if cli.quick { 2 } else { 10 });
@@ -175,13 +238,30 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
     if cli.seed.checked_add(runs as u64).is_none() {
         return Err("--seed + --runs overflows 64 bits".into());
     }
-    if eval_episodes < 2 {
-        return Err("--eval-episodes must be at least 2 (one per cue)".into());
-    }
     if cli.conditions.is_empty() {
         return Err("--conditions needs at least one condition".into());
     }
-    let mut task = TaskConfig::default();
+    let total = (runs as u64)
+        .saturating_mul(cli.conditions.len() as u64)
+        .saturating_mul(decisions);
+    if total > MAX_TOTAL_DECISIONS {
+        return Err(format!(
+            "--runs × conditions × --decisions = {total} decisions, more than {MAX_TOTAL_DECISIONS}: every run's episode log is kept in memory (up to 12 bytes per decision)"
+        ));
+    }
+    if !(2..=arena::MAX_ROUTES).contains(&cli.routes) {
+        return Err(format!("--routes must be in 2 ..= {}", arena::MAX_ROUTES));
+    }
+    if eval_episodes < cli.routes || eval_episodes > MAX_EVAL_EPISODES {
+        return Err(format!(
+            "--eval-episodes must be in {} ..= {MAX_EVAL_EPISODES} (at least one per cue; the evaluation keeps a report per episode)",
+            cli.routes
+        ));
+    }
+    let mut task = TaskConfig {
+        cue_encoding: cli.cue_encoding,
+        ..TaskConfig::with_routes(cli.routes).map_err(|e| e.to_string())?
+    };
     task.sensors.layout = match cli.sensors {
         Sensors::Epuck => SensorLayout::EPuck,
         Sensors::Fan => SensorLayout::FrontalFan,
@@ -202,6 +282,7 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
     for &condition in &conditions {
         for run in 0..runs {
             let mut agent = experiment::agent_config(decisions, cli.seed + run as u64);
+            agent.reservoir.inputs = task.observation_dim() + agent.actions.width();
             agent.reservoir = condition.reservoir(&agent.reservoir);
             agent.horizon = cli.horizon;
             agent.retrain_every = cli.retrain_every;
@@ -211,6 +292,23 @@ fn plan(cli: &Cli) -> Result<Plan, String> {
             }
             if let Some(lambda) = cli.ridge {
                 agent.ridge.lambda = lambda;
+            }
+            // Before validating: the library's own checks are not meant for such sizes.
+            let in_flight = cli.threads.unwrap_or(2).min(runs) as u128;
+            let bytes = window_bytes(&agent, decisions).saturating_mul(in_flight);
+            if bytes > MAX_WINDOW_BYTES {
+                return Err(format!(
+                    "--window {} with --retrain-every {}{} needs about {:.1} GiB for the runs in flight, more than {} GiB: use a smaller --window (at most --decisions is ever used) or a larger --retrain-every",
+                    cli.window,
+                    cli.retrain_every,
+                    if cli.batch_window {
+                        " --batch-window"
+                    } else {
+                        ""
+                    },
+                    bytes as f64 / (1u128 << 30) as f64,
+                    MAX_WINDOW_BYTES >> 30
+                ));
             }
             agent
                 .validate()
@@ -259,7 +357,7 @@ fn run_all(specs: &[RunSpec], threads: usize, bar: &ProgressBar) -> Result<Vec<R
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| format!("--threads {threads}: cannot start the worker threads: {e}"))?;
     let progress = |n: u64| bar.inc(n);
     pool.install(|| {
         specs
@@ -288,7 +386,8 @@ fn write_outputs(
     }
     output::write_goals(&out.join("goals.csv"), results)?;
     output::write_episodes(&out.join("episodes.csv"), results)?;
-    let stats = output::condition_stats(&conditions, results);
+    let last_phase = experiment::last_phase_start(&plan.specs[0].agent.epsilon);
+    let stats = output::condition_stats(&conditions, results, last_phase);
     let settings = serde_json::json!({
         "seed": cli.seed,
         "eval_episodes": plan.eval_episodes,
@@ -311,23 +410,48 @@ fn write_outputs(
         settings,
         &stats,
     )?;
-    plots::fig5(&out.join("fig5.svg"), &conditions, results)?;
+    let schedule = &plan.specs[0].agent.epsilon;
+    let context = plots::FigureContext {
+        note: if cli.quick {
+            " (smoke test)".into()
+        } else {
+            String::new()
+        },
+        switches: schedule
+            .switches()
+            .iter()
+            .copied()
+            .zip(schedule.values().iter().skip(1).copied())
+            .collect(),
+        routes: plan.task.routes(),
+    };
+    plots::fig5(&out.join("fig5.svg"), &conditions, results, &context)?;
     plots::fig6_trajectories(
         &out.join("fig6_trajectories.svg"),
         &plan.task.arena,
         &conditions,
         results,
         plan.decisions,
+        &context,
     )?;
     let pca_source = results
         .iter()
         .find(|r| r.condition == Condition::Esn && r.states.is_some())
         .or_else(|| results.iter().find(|r| r.states.is_some()));
     if let Some(r) = pca_source {
+        let source = format!(
+            "{} run {} (seed {}) after {} decisions",
+            r.condition.name(),
+            r.run,
+            r.seed,
+            plan.decisions
+        );
         plots::fig6_pca(
             &out.join("fig6_pca.svg"),
             r.condition,
+            &source,
             r.states.as_ref().expect("checked"),
+            &context,
         )?;
     }
     if cli.save_agents {
@@ -344,14 +468,9 @@ fn write_outputs(
 }
 
 fn execute(cli: &Cli) -> Result<String, String> {
+    let threads = checked_threads(cli.threads)?;
     let plan = plan(cli)?;
     faer::set_global_parallelism(faer::Par::Seq);
-    let threads = cli
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    if threads == 0 {
-        return Err("--threads must be at least 1".into());
-    }
     let total: u64 = plan.specs.iter().map(|s| s.decisions).sum();
     let bar = progress_bar(total, !cli.quiet && std::io::stdout().is_terminal());
     let started = Instant::now();
@@ -365,11 +484,28 @@ fn execute(cli: &Cli) -> Result<String, String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Some(command) = &cli.command {
+        faer::set_global_parallelism(faer::Par::Seq);
+        let result = match command {
+            Command::Sweep(args) => sweep::execute(args),
+            Command::Merge(args) => capacity::merge_command(args),
+        };
+        return match result {
+            Ok(report) => {
+                println!("{report}");
+                ExitCode::SUCCESS
+            }
+            Err(message) => {
+                eprintln!("error: {message}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     if let Some(check) = cli.check {
         let result = match check {
-            Check::Scripted => tools::scripted(),
-            Check::Bfs => tools::search(),
-            Check::BenchEnv => tools::bench(),
+            Check::Scripted => tools::scripted(cli.routes),
+            Check::Bfs => tools::search(cli.routes),
+            Check::BenchEnv => tools::bench(cli.routes),
         };
         return match result {
             Ok(()) => ExitCode::SUCCESS,
@@ -473,10 +609,101 @@ mod tests {
             let results = run_all(&plan.specs, threads.parse().unwrap(), &bar).unwrap();
             results
                 .iter()
-                .map(|r| (r.goals.clone(), r.greedy_success, r.episodes.len()))
+                .map(|r| (r.goals.clone(), r.greedy_success.clone(), r.episodes.len()))
                 .collect::<Vec<_>>()
         };
         assert_eq!(run("1"), run("2"));
+    }
+
+    /// FNV-1a digest of a run's episodes (start, cue, outcome, length, route taken) and
+    /// greedy success bits.
+    fn digest(results: &[RunResult]) -> u64 {
+        let mut bytes = Vec::new();
+        for r in results {
+            for e in &r.episodes {
+                for v in [
+                    e.start_decision,
+                    e.cue as u64,
+                    e.outcome as u64,
+                    e.length as u64,
+                    e.passing_side.map_or(9, |s| s as u64),
+                ] {
+                    bytes.extend_from_slice(&v.to_le_bytes());
+                }
+            }
+            for g in &r.greedy_success {
+                bytes.extend_from_slice(&g.to_bits().to_le_bytes());
+            }
+        }
+        sweep::fnv1a(&bytes)
+    }
+
+    #[test]
+    fn the_two_route_default_run_is_unchanged() {
+        // Recorded at commit 1af6f5a, before the K-route task existed (its Side enum:
+        // left 0, right 1, the route indices now): both conditions' 378 and 517
+        // episodes of a 6 000-decision run, and their greedy success.
+        const BEFORE_K_ROUTES: u64 = 0x9df1_042e_dba4_3082;
+        let run = |args: &[&str]| {
+            let mut full = vec![
+                "tmaze_epuck",
+                "--quiet",
+                "--decisions",
+                "6000",
+                "--runs",
+                "1",
+                "--eval-episodes",
+                "20",
+            ];
+            full.extend_from_slice(args);
+            let plan = plan(&Cli::parse_from(full)).unwrap();
+            let results = run_all(&plan.specs, 1, &progress_bar(1, false)).unwrap();
+            assert_eq!(results[0].episodes.len(), 378);
+            assert_eq!(results[1].episodes.len(), 517);
+            digest(&results)
+        };
+        assert_eq!(run(&[]), BEFORE_K_ROUTES);
+        assert_eq!(
+            run(&["--routes", "2", "--cue-encoding", "levels"]),
+            BEFORE_K_ROUTES
+        );
+    }
+
+    #[test]
+    fn k_route_runs_learn_every_route_input_and_report_per_route() {
+        for (routes, encoding, inputs) in [("3", "levels", 10), ("4", "one-hot", 13)] {
+            let cli = Cli::parse_from([
+                "tmaze_epuck",
+                "--quiet",
+                "--decisions",
+                "4000",
+                "--runs",
+                "1",
+                "--conditions",
+                "esn",
+                "--routes",
+                routes,
+                "--cue-encoding",
+                encoding,
+                "--eval-episodes",
+                "8",
+            ]);
+            let plan = plan(&cli).unwrap();
+            assert_eq!(plan.specs[0].agent.reservoir.inputs, inputs);
+            let k: usize = routes.parse().unwrap();
+            assert_eq!(plan.task.max_decisions, task::EPISODE_LIMITS[k]);
+            let results = run_all(&plan.specs, 1, &progress_bar(1, false)).unwrap();
+            let r = &results[0];
+            assert_eq!(r.greedy_success.len(), k);
+            assert!(r.goals.iter().all(|g| g.len() == k));
+            let mut seen = vec![false; k];
+            for e in &r.episodes {
+                seen[e.cue] = true;
+                assert!(e.passing_side.is_none_or(|p| p < k));
+                assert!(e.length <= task::EPISODE_LIMITS[k]);
+            }
+            assert!(seen.iter().all(|&s| s), "every cue is drawn");
+        }
     }
 
     #[test]
@@ -490,6 +717,9 @@ mod tests {
             vec!["--seed", "18446744073709551615"],
             vec!["--retrain-every", "10", "--batch-window"],
             vec!["--threads", "0"],
+            vec!["--routes", "1"],
+            vec!["--routes", "7"],
+            vec!["--routes", "4", "--eval-episodes", "3"],
         ] {
             let mut full = vec!["tmaze_epuck", "--quiet"];
             full.extend(args.iter());
@@ -497,5 +727,44 @@ mod tests {
             assert!(execute(&cli).is_err(), "{args:?} should be rejected");
         }
         assert!(Cli::try_parse_from(["tmaze_epuck", "--conditions", "bogus"]).is_err());
+    }
+
+    #[test]
+    fn runs_that_would_not_fit_are_refused_up_front_naming_the_flag() {
+        // Each of these aborted or ran out of memory before the bounds existed.
+        for (args, flag) in [
+            (vec!["--runs", "1000000000"], "--runs"),
+            (vec!["--runs", "18446744073709551615"], "--runs"),
+            (vec!["--eval-episodes", "1000000000000"], "--eval-episodes"),
+            (
+                vec![
+                    "--window",
+                    "18446744073709551615",
+                    "--retrain-every",
+                    "1",
+                    "--batch-window",
+                ],
+                "--window",
+            ),
+            (vec!["--threads", "100000"], "--threads"),
+        ] {
+            let mut full = vec![
+                "tmaze_epuck",
+                "--quiet",
+                "--out",
+                "/nonexistent/never/written",
+            ];
+            full.extend(args.iter());
+            let started = Instant::now();
+            let err = execute(&Cli::try_parse_from(&full).expect("parses")).unwrap_err();
+            assert!(err.contains(flag), "{args:?}: {err}");
+            assert!(
+                started.elapsed().as_secs_f64() < 5.0,
+                "{args:?} was refused late"
+            );
+        }
+        // The paper's own settings stay well inside the bounds.
+        let paper = plan(&Cli::parse_from(["tmaze_epuck"])).unwrap();
+        assert_eq!(paper.specs.len(), 20);
     }
 }
