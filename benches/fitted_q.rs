@@ -8,9 +8,9 @@ use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::Rng;
+use resq::fitted_q::RefitReport;
 use resq::{
-    Environment, EpsilonSchedule, FittedQ, FittedQConfig, Observer, RefitReport, Status, Step,
-    WindowEviction,
+    Environment, EpsilonSchedule, FittedQ, FittedQConfig, Observer, Status, Step, WindowEviction,
 };
 
 /// An environment that costs nothing: the paper's 9 observations, constant, never ending

@@ -114,7 +114,7 @@ fn sliding_window(c: &mut Criterion) {
     group.finish();
 }
 
-/// The same slide, keeping each batch's sums ([`resq::BatchSums`]) so the oldest batch
+/// The same slide, keeping each batch's sums ([`resq::readout::BatchSums`]) so the oldest batch
 /// is removed in O(n²) instead of recomputed.
 fn sliding_window_cached(c: &mut Criterion) {
     let ring = Ring::new();

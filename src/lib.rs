@@ -109,15 +109,22 @@ pub mod reservoir;
 mod simd;
 pub mod spectral;
 
+// The root holds what a user names in most programs; everything else (reports, sums,
+// learners, diagnostics) is one module path away.
 pub use env::{ActionMask, Environment, Status, Step};
 pub use error::{Error, Result};
 pub use esn::{Esn, EsnConfig, EsnState, Sequence};
-pub use fitted_q::*;
-pub use init::WeightDistribution;
-pub use readout::{BatchSums, FitDiagnostics, NormalEquations, Readout, Ridge, Solver, SolverUsed};
-pub use reservoir::{
-    Activation, Candidates, Reservoir, ReservoirConfig, State, Topology, WeightStorage,
+pub use fitted_q::{
+    AbsorbingReward, ActionEncoding, Critic, EpsilonSchedule, Evaluation, FittedQ, FittedQConfig,
+    Observer, Policy, RewardExtension, TrainedAgent, WindowEviction,
 };
+pub use init::WeightDistribution;
+pub use readout::{NormalEquations, Readout, Ridge, Solver};
+pub use reservoir::{
+    Activation, Candidates, ProductPrecision, Reservoir, ReservoirConfig, State, Topology,
+    WeightStorage,
+};
+pub use spectral::SpectralMethod;
 
 /// The hidden field that keeps a config struct open to new fields.
 ///

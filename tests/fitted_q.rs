@@ -6,9 +6,9 @@ mod common;
 use std::ops::ControlFlow;
 
 use common::{CuedTMaze, FixedLength};
+use resq::fitted_q::{DecisionKind, DecisionReport, EpisodeReport, RefitReport, StopReason};
 use resq::{
-    DecisionKind, DecisionReport, EpisodeReport, EpsilonSchedule, Error, FittedQ, FittedQConfig,
-    Observer, RefitReport, ReservoirConfig, StopReason, WindowEviction,
+    EpsilonSchedule, Error, FittedQ, FittedQConfig, Observer, ReservoirConfig, WindowEviction,
 };
 
 fn small_config(inputs: usize) -> FittedQConfig {

@@ -3,7 +3,8 @@
 use faer::Mat;
 use faer::prelude::SolveLstsq;
 use rand::RngExt;
-use resq::{Error, NormalEquations, Readout, Ridge, Solver, SolverUsed};
+use resq::readout::SolverUsed;
+use resq::{Error, NormalEquations, Readout, Ridge, Solver};
 
 /// Random row-major states (T × n, offset so they are not centred) and targets
 /// (T × n_o) from a random linear map plus noise.

@@ -17,7 +17,8 @@ use crate::Status;
 ///
 /// ```
 /// use std::ops::ControlFlow;
-/// use resq::{EpisodeReport, Observer};
+/// use resq::{Observer};
+/// use resq::fitted_q::EpisodeReport;
 ///
 /// /// Stops after the first success.
 /// struct UntilSuccess { episodes: u64 }
@@ -75,7 +76,7 @@ impl<O: Observer + ?Sized> Observer for &mut O {
 /// How a decision was made.
 ///
 /// ```
-/// assert_ne!(resq::DecisionKind::Greedy, resq::DecisionKind::Forced);
+/// assert_ne!(resq::fitted_q::DecisionKind::Greedy, resq::fitted_q::DecisionKind::Forced);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -234,7 +235,7 @@ pub struct EpsilonChange {
 /// Why a run stopped.
 ///
 /// ```
-/// assert_ne!(resq::StopReason::Completed, resq::StopReason::Observer);
+/// assert_ne!(resq::fitted_q::StopReason::Completed, resq::fitted_q::StopReason::Observer);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -252,7 +253,7 @@ pub enum StopReason {
 /// Everything but `timings` is a deterministic function of the seed and the environment.
 ///
 /// ```
-/// let s = resq::RunSummary::default();
+/// let s = resq::fitted_q::RunSummary::default();
 /// assert_eq!(s.decisions, 0);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -283,7 +284,7 @@ pub struct RunSummary {
 /// Wall-clock timings of a run.
 ///
 /// ```
-/// assert_eq!(resq::Timings::default().total, std::time::Duration::ZERO);
+/// assert_eq!(resq::fitted_q::Timings::default().total, std::time::Duration::ZERO);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[non_exhaustive]
