@@ -135,7 +135,9 @@ impl SpectralMethod {
 /// O(n³), single-threaded.
 ///
 /// # Errors
-/// [`Error::DimensionMismatch`] if `a.len() != n²`; [`Error::NotFinite`] for a NaN or
+/// [`Error::DimensionMismatch`] if `a.len() != n²`; [`Error::NotFinite`] naming `shift`
+/// for a NaN or infinite shift; [`Error::OutOfRange`] if a diagonal entry plus the shift
+/// overflows; [`Error::NotFinite`] for a NaN or
 /// infinite entry; [`Error::NoConvergence`] if faer's QR algorithm fails.
 ///
 /// ```
@@ -147,10 +149,20 @@ pub fn dense_radius(n: usize, a: &[f64], shift: f64) -> Result<f64> {
     // n² saturates: no slice has usize::MAX entries, so an overflowing n is a mismatch.
     crate::error::check_len("matrix", n.saturating_mul(n), a.len())?;
     crate::error::check_finite("matrix", a)?;
+    crate::error::check_finite("shift", &[shift])?;
     if n == 0 {
         return Ok(0.0);
     }
     let m = faer::Mat::<f64>::from_fn(n, n, |i, j| a[i * n + j] + if i == j { shift } else { 0.0 });
+    // A finite matrix and shift can still overflow when added (1e308 + 1e308).
+    if let Some(i) = (0..n).find(|&i| !m[(i, i)].is_finite()) {
+        return Err(Error::OutOfRange {
+            what: "matrix diagonal plus shift",
+            index: i * n + i,
+            value: a[i * n + i],
+            limit: f64::MAX - shift.abs(),
+        });
+    }
     let eig = real_eigenvalues(m.as_ref())?;
     Ok(eig.iter().map(|z| z.norm()).fold(0.0, f64::max))
 }

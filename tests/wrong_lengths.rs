@@ -203,6 +203,23 @@ fn the_dense_radius_checks_the_matrix_length() {
 }
 
 #[test]
+fn the_dense_radius_names_a_bad_shift() {
+    // A NaN shift is the caller's value, not a convergence failure.
+    let a = [0.5, 0.0, 0.0, 0.25];
+    assert!(matches!(
+        resq::spectral::dense_radius(2, &a, f64::NAN),
+        Err(Error::NotFinite { what: "shift", .. })
+    ));
+    // Finite, but the shifted diagonal overflows.
+    assert!(matches!(
+        resq::spectral::dense_radius(2, &[f64::MAX, 0.0, 0.0, 1.0], f64::MAX),
+        Err(Error::OutOfRange { index: 0, .. })
+    ));
+    // Check against the hand value: eigenvalues 0.5 and 0.25, shifted by 1.
+    assert_eq!(resq::spectral::dense_radius(2, &a, 1.0).unwrap(), 1.5);
+}
+
+#[test]
 fn the_right_lengths_still_step_as_the_checked_functions_do() {
     // The panicking checks must not reject valid calls: unchecked and checked agree.
     for r in every_layout() {
