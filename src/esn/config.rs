@@ -1,6 +1,6 @@
 //! Hyperparameters of an [`Esn`] and their validation.
 
-use super::Esn;
+use super::{Esn, EsnLearner};
 use crate::{Error, Readout, ReservoirConfig, Result, Ridge};
 use rand::Rng;
 
@@ -18,6 +18,7 @@ use rand::Rng;
 /// | `feedback_scaling` | `None` | finite, ≠ 0 | `Some(s)`: feed the previous output back through `W_fb` scaled by s |
 /// | `state_noise` | 0 | finite, ≥ 0 | amplitude ν of uniform noise on the state during training |
 /// | `noise_seed` | 0 | — | seed of the training noise |
+/// | `learner` | [`EsnLearner::Ridge`] | valid [`EsnLearner`] | the readout learner: ridge with `ridge`, or online RLS / LMS (see [`Esn::fit`]) |
 /// | `sum_parts` | 2 | ≥ 1 | parts each sequence's normal-equation sums are split into and computed in parallel ([`NormalEquations::with_threads`](crate::NormalEquations::with_threads)); the fit depends on this number, never on the thread count |
 ///
 /// **Feedback.** `W_fb` (units × o) is drawn exactly like `W_in`, from
@@ -53,7 +54,7 @@ pub struct EsnConfig {
     pub outputs: usize,
     /// States dropped at the start of every training sequence.
     pub washout: usize,
-    /// How the readout is fitted; `fit_intercept` is the constant feature.
+    /// How the ridge learner fits the readout; `fit_intercept` is the constant feature.
     pub ridge: Ridge,
     /// Whether the input u(t) is a readout feature (after the state).
     pub input_to_readout: bool,
@@ -65,11 +66,28 @@ pub struct EsnConfig {
     pub noise_seed: u64,
     /// Parts each sequence's sums are split into (computed in parallel), ≥ 1.
     pub sum_parts: usize,
+    /// The readout learner (models saved without it load as ridge).
+    ///
+    /// ```
+    /// use resq::esn::EsnLearner;
+    /// use resq::readout::LmsConfig;
+    /// let config = resq::EsnConfig { learner: EsnLearner::Lms(LmsConfig::default()), ..Default::default() };
+    /// config.validate()?;
+    /// assert_eq!(resq::EsnConfig::default().learner, EsnLearner::Ridge);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub learner: EsnLearner,
+    /// Keeps this struct open to new fields: build it with `..` from a preset
+    /// (`..EsnConfig::default()`), never field by field.
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub non_exhaustive: crate::NonExhaustive,
 }
 
 impl Default for EsnConfig {
     /// One input, one output, the paper's reservoir without leak (α = 1), washout 100,
-    /// input-to-readout connections, default ridge, no feedback, no noise.
+    /// input-to-readout connections, the ridge learner with the default ridge, no feedback,
+    /// no noise.
     ///
     /// ```
     /// let c = resq::EsnConfig::default();
@@ -90,6 +108,8 @@ impl Default for EsnConfig {
             state_noise: 0.0,
             noise_seed: 0,
             sum_parts: 2,
+            learner: EsnLearner::Ridge,
+            non_exhaustive: crate::NonExhaustive::default(),
         }
     }
 }
@@ -153,7 +173,7 @@ impl EsnConfig {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad field (`outputs`, `inputs`,
     /// `feedback_scaling`, `sum_parts`, `state_noise`), or the errors of
-    /// [`ReservoirConfig::validate`] and [`Ridge::validate`].
+    /// [`ReservoirConfig::validate`], [`Ridge::validate`] and [`EsnLearner::validate`].
     ///
     /// ```
     /// use resq::{EsnConfig, Error};
@@ -190,7 +210,8 @@ impl EsnConfig {
             );
         }
         self.reservoir_config().validate()?;
-        self.ridge.validate()
+        self.ridge.validate()?;
+        self.learner.validate()
     }
 
     /// Validates and draws the reservoir (W, W_in, W_fb, b) from `rng`; the readout starts

@@ -1,7 +1,8 @@
 //! Training: harvest the features of every sequence (in parallel) and fit the readout.
 
+use super::learner::Accumulator;
 use super::{Esn, Sequence};
-use crate::{Error, NormalEquations, Readout, Result, SeededRng};
+use crate::{Error, Result, SeededRng};
 use rand::RngExt;
 use rayon::prelude::*;
 
@@ -13,26 +14,32 @@ struct Harvest {
 }
 
 impl Esn {
-    /// Fits the readout by ridge regression on the features of all `sequences`.
+    /// Fits the readout on the features of all `sequences` with the configured
+    /// [`learner`](super::EsnConfig::learner) (ridge regression by default).
     ///
     /// Every sequence starts from x = 0 with a zero fed-back value; with feedback, the
     /// value fed back at step t is the target y(t−1) (teacher forcing). The first
     /// `washout` steps of each sequence are driven but not used. Sequences are harvested in
     /// parallel on rayon's pool and their sums added in sequence order, each sequence as
     /// one batch split into [`sum_parts`](super::EsnConfig::sum_parts) parallel parts, so
-    /// the readout has the same bits whatever the thread count.
+    /// the readout has the same bits whatever the thread count. An online learner
+    /// ([`EsnLearner::Rls`](super::EsnLearner::Rls) / [`Lms`](super::EsnLearner::Lms))
+    /// starts afresh and is fed the kept rows one by one, in sequence order and then time
+    /// order, so it too does not depend on the thread count.
     ///
-    /// Cost: O(T · (nnz(W) + n · (m + o))) for the harvest, O(T · F²) for the sums and
-    /// O(F³) for the solve (T kept steps, F = [`EsnConfig::features`](super::EsnConfig::features));
-    /// memory O(F²) plus the features of a few sequences at a time.
+    /// Cost: O(T · (nnz(W) + n · (m + o))) for the harvest, then for ridge O(T · F²) for
+    /// the sums and O(F³) for the solve, for RLS O(T · F²), for LMS O(T · F) (T kept
+    /// steps, F = [`EsnConfig::features`](super::EsnConfig::features)); memory O(F²) plus
+    /// the features of a few sequences at a time.
     ///
     /// # Errors
     /// Before anything changes: [`Error::DimensionMismatch`] / [`Error::NotFinite`] for a
     /// sequence's shapes or values (what = `"inputs"` / `"targets"`),
     /// [`Error::NotEnoughSamples`] if no step is left after the washouts,
     /// [`Error::InvalidParameter`] (`sequence length`) if a sequence's features would not
-    /// fit in memory; then the solver's errors ([`Error::Singular`], [`Error::NotFinite`]
-    /// for overflowing sums). The previous readout is kept on error.
+    /// fit in memory; then the learner's errors (ridge: [`Error::Singular`],
+    /// [`Error::NotFinite`] for overflowing sums; RLS: [`Error::NotPositiveDefinite`]).
+    /// The previous readout is kept on error.
     ///
     /// ```
     /// use resq::{EsnConfig, ReservoirConfig, Sequence};
@@ -74,8 +81,13 @@ impl Esn {
                 available: 0,
             });
         }
-        let mut sums = NormalEquations::new(features, self.config.outputs)?
-            .with_threads(self.config.sum_parts)?;
+        let mut learner = Accumulator::new(
+            &self.config.learner,
+            &self.config.ridge,
+            features,
+            self.config.outputs,
+            self.config.sum_parts,
+        )?;
         let group = 2 * rayon::current_num_threads().max(1);
         for (g, chunk) in sequences.chunks(group).enumerate() {
             let harvests: Vec<Harvest> = chunk
@@ -86,17 +98,12 @@ impl Esn {
             for (harvest, sequence) in harvests.iter().zip(chunk) {
                 if !harvest.features.is_empty() {
                     let targets = &sequence.targets[harvest.first_kept * self.config.outputs..];
-                    sums.add_batch(&harvest.features, targets)?;
+                    learner.add(&harvest.features, targets)?;
                 }
             }
         }
-        self.readout = self.train_readout(&sums)?;
+        self.readout = learner.readout()?;
         Ok(())
-    }
-
-    /// The readout from the accumulated sums: the one place where the training rule lives.
-    fn train_readout(&self, sums: &NormalEquations) -> Result<Readout> {
-        sums.solve(&self.config.ridge)
     }
 
     /// Drives sequence `index` (already checked) from the zero state and returns the

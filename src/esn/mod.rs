@@ -9,7 +9,8 @@
 //!
 //! where the readout features are, in this order, the n reservoir units and (if
 //! [`EsnConfig::input_to_readout`]) the m inputs; the constant feature is the intercept
-//! `b_out`, fitted unpenalized when `ridge.fit_intercept` is set. The `W_fb` term exists
+//! `b_out`, fitted unpenalized when `ridge.fit_intercept` is set (or by the online
+//! learner chosen in [`EsnConfig::learner`]). The `W_fb` term exists
 //! only with [`EsnConfig::feedback_scaling`]. Training ([`Esn::fit`]) uses teacher
 //! forcing: y(t−1) is the target. Predicting ([`Esn::predict`]) feeds back the model's
 //! own output; generating ([`Esn::generate`]) also feeds that output in as the next
@@ -44,12 +45,14 @@
 mod config;
 mod generate;
 mod harvest;
+mod learner;
 #[cfg(feature = "serde")]
 mod serde_impl;
 #[cfg(test)]
 mod tests;
 
 pub use config::EsnConfig;
+pub use learner::EsnLearner;
 
 use crate::error::{check_finite, check_len};
 use crate::{Error, Readout, Reservoir, Result, State};

@@ -60,11 +60,13 @@ impl Esn {
                 format!("{} × {}", readout.n_features(), readout.n_outputs()),
             ));
         }
-        if !config.ridge.fit_intercept && readout.intercept().iter().any(|&b| b != 0.0) {
+        if !config.learner.fits_intercept(&config.ridge)
+            && readout.intercept().iter().any(|&b| b != 0.0)
+        {
             return Err(invalid_model(
                 "esn",
                 "readout.intercept",
-                "zeros (ridge.fit_intercept is false)",
+                "zeros (the learner fits no intercept)",
                 "a non-zero intercept",
             ));
         }

@@ -1,7 +1,8 @@
 //! Tests of the pipeline against hand-written loops and a dense ridge solve.
 
 use super::*;
-use crate::{EsnConfig, ReservoirConfig, Ridge, Sequence, seeded_rng};
+use crate::readout::{Lms, LmsConfig, RlsConfig, Trainer};
+use crate::{EsnConfig, NormalEquations, ReservoirConfig, Ridge, Sequence, seeded_rng};
 
 fn small_config() -> EsnConfig {
     EsnConfig {
@@ -57,18 +58,17 @@ fn dense_solve(mut a: Vec<f64>, mut b: Vec<f64>, n: usize) -> Vec<f64> {
     x
 }
 
-#[test]
-fn fit_equals_a_dense_ridge_solve_on_hand_harvested_features() {
-    let config = small_config();
-    let mut esn = config.build(&mut seeded_rng(4)).unwrap();
-    let (u1, y1) = (signal(40, 2, 0), signal(40, 2, 5));
-    let (u2, y2) = (signal(25, 2, 11), signal(25, 2, 17));
-    esn.fit(&[Sequence::new(&u1, &y1), Sequence::new(&u2, &y2)])
-        .unwrap();
-    // Harvest by hand: reset per sequence, input [u, 0.4·y(t−1)], features [x, u, 1].
+/// The kept feature rows `[x, u]` (and a constant 1 if `constant`) and targets of
+/// `small_config`-shaped sequences, harvested with a hand-written loop: reset per
+/// sequence, input `[u, 0.4·y(t−1)]`, washout 3.
+fn hand_harvest(
+    esn: &Esn,
+    sequences: &[(&Vec<f64>, &Vec<f64>)],
+    constant: bool,
+) -> (Vec<Vec<f64>>, Vec<[f64; 2]>) {
     let reservoir = esn.reservoir();
     let (mut rows, mut targets) = (Vec::new(), Vec::new());
-    for (u, y) in [(&u1, &y1), (&u2, &y2)] {
+    for &(u, y) in sequences {
         let mut x = reservoir.zero_state();
         for t in 0..u.len() / 2 {
             let fed = if t == 0 {
@@ -81,12 +81,27 @@ fn fit_equals_a_dense_ridge_solve_on_hand_harvested_features() {
             if t >= 3 {
                 let mut z = x.as_slice().to_vec();
                 z.extend_from_slice(&u[2 * t..2 * t + 2]);
-                z.push(1.0);
+                if constant {
+                    z.push(1.0);
+                }
                 rows.push(z);
                 targets.push([y[2 * t], y[2 * t + 1]]);
             }
         }
     }
+    (rows, targets)
+}
+
+#[test]
+fn fit_equals_a_dense_ridge_solve_on_hand_harvested_features() {
+    let config = small_config();
+    let mut esn = config.build(&mut seeded_rng(4)).unwrap();
+    let (u1, y1) = (signal(40, 2, 0), signal(40, 2, 5));
+    let (u2, y2) = (signal(25, 2, 11), signal(25, 2, 17));
+    esn.fit(&[Sequence::new(&u1, &y1), Sequence::new(&u2, &y2)])
+        .unwrap();
+    // Harvest by hand: reset per sequence, input [u, 0.4·y(t−1)], features [x, u, 1].
+    let (rows, targets) = hand_harvest(&esn, &[(&u1, &y1), (&u2, &y2)], true);
     assert_eq!(rows.len(), 37 + 22);
     let f = 15; // 12 units + 2 inputs + constant
     for o in 0..2 {
@@ -324,6 +339,171 @@ fn a_pure_feedback_generator_runs_without_inputs() {
     assert!(crate::metrics::nrmse(&generated, &y[300..320]).unwrap() < 0.1);
 }
 
+/// `small_config` with `learner`, trained on two sequences of different lengths (seed 4).
+fn fit_with_learner(learner: EsnLearner) -> (Esn, [(Vec<f64>, Vec<f64>); 2]) {
+    let config = EsnConfig {
+        learner,
+        ..small_config()
+    };
+    let mut esn = config.build(&mut seeded_rng(4)).unwrap();
+    let data = [
+        (signal(40, 2, 0), signal(40, 2, 5)),
+        (signal(25, 2, 11), signal(25, 2, 17)),
+    ];
+    esn.fit(&[
+        Sequence::new(&data[0].0, &data[0].1),
+        Sequence::new(&data[1].0, &data[1].1),
+    ])
+    .unwrap();
+    (esn, data)
+}
+
+#[test]
+fn rls_without_forgetting_is_the_ridge_solution_with_lambda_one_over_delta() {
+    let delta = 10.0;
+    let (esn, data) = fit_with_learner(EsnLearner::Rls(RlsConfig {
+        forgetting: 1.0,
+        delta,
+        fit_intercept: false,
+    }));
+    let (rows, targets) = hand_harvest(
+        &esn,
+        &[(&data[0].0, &data[0].1), (&data[1].0, &data[1].1)],
+        false,
+    );
+    let mut sums = NormalEquations::new(14, 2).unwrap();
+    for (z, y) in rows.iter().zip(&targets) {
+        sums.add(z, y).unwrap();
+    }
+    let ridge = sums
+        .solve(&Ridge {
+            lambda: 1.0 / delta,
+            fit_intercept: false,
+            ..Ridge::default()
+        })
+        .unwrap();
+    for (g, e) in esn.readout().weights().iter().zip(ridge.weights()) {
+        assert!((g - e).abs() < 1e-8 * e.abs().max(1.0), "{g} vs {e}");
+    }
+    assert_eq!(esn.readout().intercept(), &[0.0, 0.0]);
+}
+
+#[test]
+fn online_learners_see_the_rows_in_sequence_then_time_order() {
+    let lms = LmsConfig {
+        learning_rate: 0.3,
+        ..LmsConfig::default()
+    };
+    let (esn, data) = fit_with_learner(EsnLearner::Lms(lms));
+    let feed = |order: [usize; 2]| {
+        let sequences: Vec<_> = order.iter().map(|&i| (&data[i].0, &data[i].1)).collect();
+        let (rows, targets) = hand_harvest(&esn, &sequences, false);
+        let mut trainer = Lms::new(14, 2, lms).unwrap();
+        for (z, y) in rows.iter().zip(&targets) {
+            trainer.train(z, y).unwrap();
+        }
+        trainer.readout().unwrap()
+    };
+    let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-10);
+    let (in_order, reversed) = (feed([0, 1]), feed([1, 0]));
+    assert!(close(esn.readout().weights(), in_order.weights()));
+    assert!(close(esn.readout().intercept(), in_order.intercept()));
+    assert!(!close(esn.readout().weights(), reversed.weights()));
+}
+
+#[test]
+fn online_fits_are_bit_identical_whatever_the_thread_count() {
+    let data: Vec<(Vec<f64>, Vec<f64>)> = (0..8)
+        .map(|i| (signal(30 + 3 * i, 2, i), signal(30 + 3 * i, 2, 50 + i)))
+        .collect();
+    let sequences: Vec<Sequence<'_>> = data.iter().map(|(u, y)| Sequence::new(u, y)).collect();
+    for learner in [
+        EsnLearner::Rls(RlsConfig::default()),
+        EsnLearner::Lms(LmsConfig::default()),
+    ] {
+        let config = EsnConfig {
+            learner,
+            state_noise: 1e-3,
+            ..small_config()
+        };
+        let fit_with = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut esn = config.build(&mut seeded_rng(1)).unwrap();
+            pool.install(|| esn.fit(&sequences)).unwrap();
+            let readout = esn.readout();
+            let bits = |v: &[f64]| v.iter().map(|w| w.to_bits()).collect::<Vec<_>>();
+            (bits(readout.weights()), bits(readout.intercept()))
+        };
+        let one = fit_with(1);
+        assert!(one.0.iter().any(|&b| b != 0), "{learner:?} learned nothing");
+        assert_eq!(one, fit_with(3), "{learner:?}");
+        assert_eq!(one, fit_with(8), "{learner:?}");
+    }
+}
+
+#[test]
+fn normalized_lms_learns_a_one_step_memory() {
+    // y(t) = u(t−1), as in the `Esn` example; the zero readout has NRMSE ≈ 1.
+    let u = signal(3_000, 1, 0);
+    let y: Vec<f64> = std::iter::once(0.0)
+        .chain(u[..2_999].iter().copied())
+        .collect();
+    let config = EsnConfig {
+        reservoir: ReservoirConfig {
+            units: 50,
+            inputs: 1,
+            ..EsnConfig::default().reservoir
+        },
+        washout: 10,
+        learner: EsnLearner::Lms(LmsConfig::default()),
+        ..EsnConfig::default()
+    };
+    let mut esn = config.build(&mut seeded_rng(3)).unwrap();
+    let error = |esn: &Esn| {
+        let predicted = esn.predict(&mut esn.zero_state(), &u[2_000..]).unwrap();
+        crate::metrics::nrmse(&predicted[10..], &y[2_010..]).unwrap()
+    };
+    assert!(error(&esn) > 0.9);
+    esn.fit(&[Sequence::new(&u[..2_000], &y[..2_000])]).unwrap();
+    let trained = error(&esn);
+    assert!(trained < 0.3, "NRMSE {trained}");
+}
+
+#[test]
+fn an_invalid_learner_is_a_typed_error() {
+    let bad_rls = EsnConfig {
+        learner: EsnLearner::Rls(RlsConfig {
+            forgetting: 0.0,
+            ..RlsConfig::default()
+        }),
+        ..small_config()
+    };
+    assert!(matches!(
+        bad_rls.build(&mut seeded_rng(0)),
+        Err(Error::InvalidParameter {
+            name: "forgetting",
+            ..
+        })
+    ));
+    let bad_lms = EsnConfig {
+        learner: EsnLearner::Lms(LmsConfig {
+            learning_rate: f64::NAN,
+            ..LmsConfig::default()
+        }),
+        ..small_config()
+    };
+    assert!(matches!(
+        bad_lms.validate(),
+        Err(Error::InvalidParameter {
+            name: "learning_rate",
+            ..
+        })
+    ));
+}
+
 #[cfg(feature = "serde")]
 mod serde_tests {
     use super::*;
@@ -351,6 +531,27 @@ mod serde_tests {
             esn.generate(&mut a, 5).unwrap(),
             loaded.generate(&mut b, 5).unwrap()
         );
+    }
+
+    #[test]
+    fn models_saved_without_a_learner_load_as_ridge_and_online_ones_round_trip() {
+        let esn = trained();
+        let mut value = serde_json::to_value(&esn).unwrap();
+        assert!(
+            value["config"]
+                .as_object_mut()
+                .unwrap()
+                .remove("learner")
+                .is_some()
+        );
+        let loaded: Esn = serde_json::from_value(value).unwrap();
+        assert_eq!(loaded.config(), esn.config());
+        assert_eq!(loaded.config().learner, EsnLearner::Ridge);
+        let (rls, _) = fit_with_learner(EsnLearner::Rls(RlsConfig::default()));
+        let json = serde_json::to_string(&rls).unwrap();
+        let loaded: Esn = serde_json::from_str(&json).unwrap();
+        assert_eq!(loaded.config(), rls.config());
+        assert_eq!(loaded.readout().weights(), rls.readout().weights());
     }
 
     #[test]

@@ -1,0 +1,141 @@
+//! [`EsnLearner`]: which readout learner [`Esn::fit`](super::Esn::fit) uses.
+
+use crate::readout::{Lms, LmsConfig, NormalEquations, Rls, RlsConfig, Trainer};
+use crate::{Readout, Result, Ridge};
+
+/// How an [`Esn`](super::Esn)'s readout is learned from the harvested features.
+///
+/// An enum in [`EsnConfig`](super::EsnConfig) rather than a type parameter of `Esn`, so
+/// configs and saved models keep one type whatever the learner (a model saved before
+/// this field existed loads as [`Ridge`](Self::Ridge)) and the choice can be made at run
+/// time. The learners are the [`Trainer`]s of [`readout`](crate::readout).
+///
+/// | variant | how the features are used | intercept | cost of a fit (T kept steps, F features) |
+/// |---|---|---|---|
+/// | `Ridge` (default) | summed into normal equations, solved once with the config's `ridge` | `ridge.fit_intercept` | O(T · F²) + O(F³) |
+/// | `Rls(config)` | one RLS update per step, in sequence order, then time order | `config.fit_intercept` | O(T · F²), no solve |
+/// | `Lms(config)` | one LMS step per step, in the same order | `config.fit_intercept` | O(T · F) |
+///
+/// Every [`fit`](super::Esn::fit) starts the online learner afresh. The online learners
+/// see the rows one by one in a fixed order (sequence 0's kept steps in time order, then
+/// sequence 1's, …), and each sequence is harvested on its own, so the fit does not
+/// depend on the thread count. With an online learner the config's `ridge` and
+/// `sum_parts` have no effect.
+///
+/// ```
+/// use resq::esn::EsnLearner;
+/// use resq::readout::RlsConfig;
+/// use resq::{EsnConfig, ReservoirConfig, Sequence};
+/// let config = EsnConfig {
+///     reservoir: ReservoirConfig { units: 30, inputs: 1, ..EsnConfig::default().reservoir },
+///     washout: 10,
+///     learner: EsnLearner::Rls(RlsConfig { delta: 1e2, ..Default::default() }),
+///     ..EsnConfig::default()
+/// };
+/// let u: Vec<f64> = (0..300).map(|t| ((t * 37) % 11) as f64 / 10.0 - 0.5).collect();
+/// let mut esn = config.build(&mut resq::seeded_rng(0))?;
+/// esn.fit(&[Sequence::new(&u, &u)])?; // learn y(t) = u(t)
+/// let predicted = esn.predict(&mut esn.zero_state(), &u)?;
+/// assert!(resq::metrics::nrmse(&predicted[10..], &u[10..])? < 0.01);
+/// # Ok::<(), resq::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
+pub enum EsnLearner {
+    /// Batch ridge regression with the config's `ridge`.
+    #[default]
+    Ridge,
+    /// Recursive least squares ([`Rls`]).
+    Rls(RlsConfig),
+    /// Least mean squares ([`Lms`]).
+    Lms(LmsConfig),
+}
+
+impl EsnLearner {
+    /// Checks the learner's configuration (nothing to check for `Ridge`, whose `ridge`
+    /// the [`EsnConfig`](super::EsnConfig) validates).
+    ///
+    /// # Errors
+    /// As [`RlsConfig::validate`] / [`LmsConfig::validate`].
+    ///
+    /// ```
+    /// use resq::esn::EsnLearner;
+    /// let bad = EsnLearner::Lms(resq::readout::LmsConfig { learning_rate: 3.0, ..Default::default() });
+    /// assert!(bad.validate().is_err());
+    /// assert!(EsnLearner::Ridge.validate().is_ok());
+    /// ```
+    pub fn validate(&self) -> Result<()> {
+        match self {
+            EsnLearner::Ridge => Ok(()),
+            EsnLearner::Rls(config) => config.validate(),
+            EsnLearner::Lms(config) => config.validate(),
+        }
+    }
+
+    /// Whether the readout it trains has an intercept, given the config's `ridge`.
+    ///
+    /// ```
+    /// use resq::esn::EsnLearner;
+    /// use resq::readout::RlsConfig;
+    /// let rls = EsnLearner::Rls(RlsConfig { fit_intercept: false, ..Default::default() });
+    /// assert!(!rls.fits_intercept(&resq::Ridge::default()));
+    /// assert!(EsnLearner::Ridge.fits_intercept(&resq::Ridge::default()));
+    /// ```
+    pub fn fits_intercept(&self, ridge: &Ridge) -> bool {
+        match self {
+            EsnLearner::Ridge => ridge.fit_intercept,
+            EsnLearner::Rls(config) => config.fit_intercept,
+            EsnLearner::Lms(config) => config.fit_intercept,
+        }
+    }
+}
+
+/// What a fit accumulates the harvested rows into.
+pub(super) enum Accumulator {
+    /// Normal-equation sums, solved with the ridge at the end.
+    Sums(NormalEquations, Ridge),
+    /// An online learner, fed row by row.
+    Online(Box<dyn Trainer>),
+}
+
+impl Accumulator {
+    /// An empty accumulator for `learner` over `features` × `outputs`; the sums are split
+    /// into `sum_parts` parts.
+    pub(super) fn new(
+        learner: &EsnLearner,
+        ridge: &Ridge,
+        features: usize,
+        outputs: usize,
+        sum_parts: usize,
+    ) -> Result<Self> {
+        Ok(match learner {
+            EsnLearner::Ridge => Accumulator::Sums(
+                NormalEquations::new(features, outputs)?.with_threads(sum_parts)?,
+                *ridge,
+            ),
+            EsnLearner::Rls(config) => {
+                Accumulator::Online(Box::new(Rls::new(features, outputs, *config)?))
+            }
+            EsnLearner::Lms(config) => {
+                Accumulator::Online(Box::new(Lms::new(features, outputs, *config)?))
+            }
+        })
+    }
+
+    /// Absorbs one sequence's rows (row-major) and their targets, in order.
+    pub(super) fn add(&mut self, rows: &[f64], targets: &[f64]) -> Result<()> {
+        match self {
+            Accumulator::Sums(sums, _) => sums.add_batch(rows, targets),
+            Accumulator::Online(trainer) => trainer.train_batch(rows, targets),
+        }
+    }
+
+    /// The fitted readout.
+    pub(super) fn readout(&self) -> Result<Readout> {
+        match self {
+            Accumulator::Sums(sums, ridge) => sums.solve(ridge),
+            Accumulator::Online(trainer) => trainer.readout(),
+        }
+    }
+}
