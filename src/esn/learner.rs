@@ -93,8 +93,8 @@ impl EsnLearner {
 
 /// What a fit accumulates the harvested rows into.
 pub(super) enum Accumulator {
-    /// Normal-equation sums, solved with the ridge at the end.
-    Sums(NormalEquations, Ridge),
+    /// Normal-equation sums (boxed: they are large), solved with the ridge at the end.
+    Sums(Box<NormalEquations>, Ridge),
     /// An online learner, fed row by row.
     Online(Box<dyn Trainer>),
 }
@@ -111,7 +111,7 @@ impl Accumulator {
     ) -> Result<Self> {
         Ok(match learner {
             EsnLearner::Ridge => Accumulator::Sums(
-                NormalEquations::new(features, outputs)?.with_threads(sum_parts)?,
+                Box::new(NormalEquations::new(features, outputs)?.with_threads(sum_parts)?),
                 *ridge,
             ),
             EsnLearner::Rls(config) => {

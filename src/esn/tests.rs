@@ -339,8 +339,11 @@ fn a_pure_feedback_generator_runs_without_inputs() {
     assert!(crate::metrics::nrmse(&generated, &y[300..320]).unwrap() < 0.1);
 }
 
+/// A training sequence's inputs and targets.
+type Series = (Vec<f64>, Vec<f64>);
+
 /// `small_config` with `learner`, trained on two sequences of different lengths (seed 4).
-fn fit_with_learner(learner: EsnLearner) -> (Esn, [(Vec<f64>, Vec<f64>); 2]) {
+fn fit_with_learner(learner: EsnLearner) -> (Esn, [Series; 2]) {
     let config = EsnConfig {
         learner,
         ..small_config()
@@ -469,7 +472,7 @@ fn normalized_lms_learns_a_one_step_memory() {
     assert!(error(&esn) > 0.9);
     esn.fit(&[Sequence::new(&u[..2_000], &y[..2_000])]).unwrap();
     let trained = error(&esn);
-    assert!(trained < 0.3, "NRMSE {trained}");
+    assert!(trained < 0.1, "NRMSE {trained}"); // one pass over 2 000 steps: ≈ 0.05
 }
 
 #[test]
