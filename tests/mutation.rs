@@ -391,3 +391,37 @@ fn mutated_config_files_never_panic() {
     assert!(reservoir_configs.loaded > 0 && agent_configs.loaded > 0);
     assert_no_panics(&[reservoir_configs, agent_configs, ridges, schedules]);
 }
+
+/// A small fitted time-series model with feedback (every part of the file in use).
+fn fitted_esn() -> resq::Esn {
+    let config = resq::EsnConfig {
+        reservoir: ReservoirConfig {
+            units: 10,
+            inputs: 1,
+            ..small_reservoir_config()
+        },
+        washout: 5,
+        feedback_scaling: Some(0.2),
+        ..resq::EsnConfig::default()
+    };
+    let mut esn = config.build(&mut seeded_rng(3)).unwrap();
+    let series: Vec<f64> = (0..80).map(|t| (t as f64 * 0.3).sin()).collect();
+    esn.fit(&[resq::Sequence::new(&series[..79], &series[1..])])
+        .unwrap();
+    esn
+}
+
+#[test]
+fn mutated_esn_files_never_panic() {
+    let esn = fitted_esn();
+    let counts = mutation_run("esn", 14, &[json(&esn)], |e: &resq::Esn| {
+        let inputs = vec![0.1; 3 * e.config().reservoir.inputs];
+        let mut state = e.zero_state();
+        let predicted = e.predict(&mut state, &inputs);
+        // A mutated readout may make the generator diverge: that is an error, not a panic.
+        let generated = e.generate(&mut state, 4);
+        predicted.is_ok() && generated.is_ok() && predicted.unwrap().iter().all(|v| v.is_finite())
+    });
+    assert!(counts.loaded > 0);
+    assert_no_panics(&[counts]);
+}

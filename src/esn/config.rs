@@ -196,6 +196,22 @@ impl EsnConfig {
         {
             return invalid("feedback_scaling", s.to_string(), "finite and non-zero");
         }
+        // The derived sizes (reservoir inputs with feedback, readout features) must not
+        // wrap: a loaded file can hold any count.
+        let driven = self.inputs().checked_add(self.feedback_inputs());
+        let features = self.reservoir.units.checked_add(self.inputs());
+        if driven.is_none() || features.is_none() {
+            return invalid(
+                "inputs",
+                format!(
+                    "{} inputs + {} fed-back outputs, {} units",
+                    self.inputs(),
+                    self.feedback_inputs(),
+                    self.reservoir.units
+                ),
+                "counts whose sums fit in usize",
+            );
+        }
         if self.inputs() + self.feedback_inputs() == 0 {
             return invalid("inputs", "0".into(), ">= 1 unless there is feedback");
         }

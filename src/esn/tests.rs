@@ -607,3 +607,20 @@ mod serde_tests {
         assert_eq!(state, before);
     }
 }
+
+#[test]
+fn sizes_whose_sums_wrap_are_rejected_by_validate() {
+    // A loaded file can hold any count: units + inputs must not wrap (it used to panic).
+    let config = EsnConfig {
+        reservoir: ReservoirConfig {
+            units: usize::MAX,
+            inputs: 2,
+            ..ReservoirConfig::paper()
+        },
+        ..EsnConfig::default()
+    };
+    assert!(matches!(
+        config.validate(),
+        Err(Error::InvalidParameter { name: "inputs", .. })
+    ));
+}
