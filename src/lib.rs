@@ -128,7 +128,8 @@ pub use spectral::SpectralMethod;
 
 /// The hidden field that keeps a config struct open to new fields.
 ///
-/// Configs ([`ReservoirConfig`], [`FittedQConfig`], [`Ridge`], [`AbsorbingReward`]) have
+/// Configs ([`ReservoirConfig`], [`FittedQConfig`], [`EsnConfig`], [`Ridge`],
+/// [`AbsorbingReward`]) have
 /// public fields plus `non_exhaustive: NonExhaustive`, which code outside resq cannot
 /// name a value for: it builds a config from a preset with struct-update syntax, so a
 /// field added in a later version does not break it.
