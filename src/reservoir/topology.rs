@@ -127,6 +127,7 @@ impl Topology {
 
     /// Whether W is rescaled to the config's `spectral_radius` (random and orthogonal);
     /// the deterministic topologies fix ρ(W) through their weights.
+    #[cfg(feature = "serde")]
     pub(crate) fn follows_spectral_radius(&self) -> bool {
         matches!(self, Topology::RandomSparse | Topology::Orthogonal)
     }
