@@ -9,7 +9,7 @@ use faer::{Accum, Mat, Par};
 
 impl NormalEquations {
     /// Solves the (regularized) normal equations and returns the fitted readout.
-    /// O((n+1)³): Cholesky ≈ (n+1)³/3 flops (≈ 1 ms at n = 400); the pseudo-inverse and
+    /// O((n+1)³): Cholesky ≈ (n+1)³/3 flops; the pseudo-inverse and
     /// the diagnostics of a failed Cholesky add an eigen decomposition.
     ///
     /// # Errors
