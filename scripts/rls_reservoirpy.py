@@ -1,9 +1,10 @@
 """One ReservoirPy RLS update at 400 features, 1 output: the baseline of benches/online.rs.
 
 Run in the same session as the Rust bench, one BLAS thread (the Rust update is
-single-threaded):
+single-threaded), from a virtual environment with ReservoirPy:
 
-    OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 /work/venv-rpy/bin/python scripts/rls_reservoirpy.py
+    python3 -m venv target/venv-rpy && target/venv-rpy/bin/pip install reservoirpy  # once
+    OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 target/venv-rpy/bin/python scripts/rls_reservoirpy.py
 
 Prints the median over repeats of (a) one update inside `partial_fit` over a long
 sequence (the per-step cost of ReservoirPy's learning loop, call overhead amortized) and
