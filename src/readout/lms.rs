@@ -1,9 +1,8 @@
 //! [`Lms`]: least mean squares (stochastic gradient) and its normalized variant.
 
 use super::rls::split_weights;
-use super::trainer::{Trainer, check_range};
+use super::trainer::{Trainer, augment, check_range};
 use super::{Readout, check_sizes};
-use crate::error::{check_finite, check_len};
 use crate::{Error, Result};
 
 /// Hyperparameters of [`Lms`].
@@ -164,14 +163,7 @@ impl Trainer for Lms {
 
     /// One (N)LMS step: O(n · outputs), no allocation.
     fn train(&mut self, x: &[f64], y: &[f64]) -> Result<()> {
-        check_len("x", self.n_features, x.len())?;
-        check_len("y", self.n_outputs, y.len())?;
-        check_finite("x", x)?;
-        check_finite("y", y)?;
-        self.x[..self.n_features].copy_from_slice(x);
-        if self.config.fit_intercept {
-            self.x[self.n_features] = 1.0;
-        }
+        augment(&mut self.x, x, y, self.n_outputs, self.config.fit_intercept)?;
         let norm: f64 = self.x.iter().map(|v| v * v).sum();
         if norm == 0.0 {
             self.samples += 1;

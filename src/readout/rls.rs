@@ -1,8 +1,7 @@
 //! [`Rls`]: recursive least squares with a forgetting factor.
 
-use super::trainer::{Trainer, check_range};
+use super::trainer::{Trainer, augment, check_range};
 use super::{Readout, check_sizes};
-use crate::error::{check_finite, check_len};
 use crate::{Error, Result};
 
 /// Hyperparameters of [`Rls`].
@@ -339,14 +338,7 @@ impl Trainer for Rls {
 
     /// One RLS update: O(n²) time, no allocation.
     fn train(&mut self, x: &[f64], y: &[f64]) -> Result<()> {
-        check_len("x", self.n_features, x.len())?;
-        check_len("y", self.n_outputs, y.len())?;
-        check_finite("x", x)?;
-        check_finite("y", y)?;
-        self.x[..self.n_features].copy_from_slice(x);
-        if self.config.fit_intercept {
-            self.x[self.n_features] = 1.0;
-        }
+        augment(&mut self.x, x, y, self.n_outputs, self.config.fit_intercept)?;
         // Settling the previous downdate changes P̃'s representation, not P.
         self.settle_and_multiply();
         let lambda = self.config.forgetting;

@@ -80,6 +80,28 @@ pub trait Trainer {
 }
 
 /// Checks a block of samples (shapes, then finiteness) and returns its row count.
+/// Checks one sample of an online learner and writes its input, with a trailing 1 when
+/// it fits an intercept, into `augmented` (`x.len()` or `x.len() + 1` entries). Nothing
+/// is written on error.
+pub(crate) fn augment(
+    augmented: &mut [f64],
+    x: &[f64],
+    y: &[f64],
+    n_outputs: usize,
+    fit_intercept: bool,
+) -> Result<()> {
+    let n_features = augmented.len() - usize::from(fit_intercept);
+    check_len("x", n_features, x.len())?;
+    check_len("y", n_outputs, y.len())?;
+    check_finite("x", x)?;
+    check_finite("y", y)?;
+    augmented[..n_features].copy_from_slice(x);
+    if fit_intercept {
+        augmented[n_features] = 1.0;
+    }
+    Ok(())
+}
+
 pub(crate) fn check_rows(n: usize, m: usize, xs: &[f64], ys: &[f64]) -> Result<usize> {
     let rows = xs.len() / n;
     check_len("xs (a whole number of rows)", rows * n, xs.len())?;
