@@ -907,7 +907,7 @@ impl Reservoir {
         );
         for u in inputs.chunks_exact(m) {
             if !bounded {
-                let start = states.len() - state.len().min(states.len());
+                let start = states.len().saturating_sub(state.len());
                 check_bounded(
                     "states (a linear reservoir diverged; index into the returned states)",
                     state.as_slice(),
