@@ -52,7 +52,11 @@ pub(crate) fn try_filled<T: Clone>(what: &'static str, count: u128, value: T) ->
 /// before it allocates any of them. With memory overcommit the system may still run
 /// short later; this catches what it refuses outright.
 pub(crate) fn check_obtainable(what: &'static str, bytes: u128) -> Result<()> {
-    try_with_capacity::<u8>(what, bytes).map(drop)
+    let probe = try_with_capacity::<u8>(what, bytes)?;
+    // An allocation that is never used may be optimized away, assumed to succeed: the
+    // pointer must be seen to escape for the probe to reach the allocator at all.
+    std::hint::black_box(probe.as_ptr());
+    Ok(())
 }
 
 #[cfg(test)]

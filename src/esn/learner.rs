@@ -1,6 +1,6 @@
 //! [`EsnLearner`]: which readout learner [`Esn::fit`](super::Esn::fit) uses.
 
-use crate::readout::{Lms, LmsConfig, NormalEquations, Rls, RlsConfig, Trainer};
+use crate::readout::{Lms, LmsConfig, Rls, RlsConfig, RowStream, Trainer};
 use crate::{Readout, Result, Ridge};
 
 /// How an [`Esn`](super::Esn)'s readout is learned from the harvested features.
@@ -93,15 +93,15 @@ impl EsnLearner {
 
 /// What a fit accumulates the harvested rows into.
 pub(super) enum Accumulator {
-    /// Normal-equation sums (boxed: they are large), solved with the ridge at the end.
-    Sums(Box<NormalEquations>, Ridge),
+    /// Normal-equation sums, solved with the ridge at the end.
+    Sums(RowStream, Ridge),
     /// An online learner, fed row by row.
-    Online(Box<dyn Trainer>),
+    Online(Box<dyn Trainer + Send>),
 }
 
 impl Accumulator {
-    /// An empty accumulator for `learner` over `features` × `outputs`; the sums are split
-    /// into `sum_parts` parts.
+    /// An empty accumulator for `learner` over `features` × `outputs`; each block's sums
+    /// are split into `sum_parts` parts.
     pub(super) fn new(
         learner: &EsnLearner,
         ridge: &Ridge,
@@ -110,10 +110,9 @@ impl Accumulator {
         sum_parts: usize,
     ) -> Result<Self> {
         Ok(match learner {
-            EsnLearner::Ridge => Accumulator::Sums(
-                Box::new(NormalEquations::new(features, outputs)?.with_threads(sum_parts)?),
-                *ridge,
-            ),
+            EsnLearner::Ridge => {
+                Accumulator::Sums(RowStream::new(features, outputs, sum_parts)?, *ridge)
+            }
             EsnLearner::Rls(config) => {
                 Accumulator::Online(Box::new(Rls::new(features, outputs, *config)?))
             }
@@ -123,18 +122,23 @@ impl Accumulator {
         })
     }
 
-    /// Absorbs one sequence's rows (row-major) and their targets, in order.
+    /// Whether rows are learned one by one (so their order is the learner's order).
+    pub(super) fn is_online(&self) -> bool {
+        matches!(self, Accumulator::Online(_))
+    }
+
+    /// Absorbs a block of rows (row-major) and their targets, in order.
     pub(super) fn add(&mut self, rows: &[f64], targets: &[f64]) -> Result<()> {
         match self {
-            Accumulator::Sums(sums, _) => sums.add_batch(rows, targets),
+            Accumulator::Sums(stream, _) => stream.push(rows, targets),
             Accumulator::Online(trainer) => trainer.train_batch(rows, targets),
         }
     }
 
     /// The fitted readout.
-    pub(super) fn readout(&self) -> Result<Readout> {
+    pub(super) fn readout(&mut self) -> Result<Readout> {
         match self {
-            Accumulator::Sums(sums, ridge) => sums.solve(ridge),
+            Accumulator::Sums(stream, ridge) => stream.solve(ridge),
             Accumulator::Online(trainer) => trainer.readout(),
         }
     }

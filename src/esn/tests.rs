@@ -94,15 +94,30 @@ fn hand_harvest(
 
 #[test]
 fn fit_equals_a_dense_ridge_solve_on_hand_harvested_features() {
-    let config = small_config();
+    // λ = 0.1 keeps the system well conditioned, so that the comparison is sharp.
+    let config = EsnConfig {
+        ridge: Ridge {
+            lambda: 0.1,
+            ..Ridge::default()
+        },
+        ..small_config()
+    };
     let mut esn = config.build(&mut seeded_rng(4)).unwrap();
-    let (u1, y1) = (signal(40, 2, 0), signal(40, 2, 5));
-    let (u2, y2) = (signal(25, 2, 11), signal(25, 2, 17));
-    esn.fit(&[Sequence::new(&u1, &y1), Sequence::new(&u2, &y2)])
-        .unwrap();
+    // More sequences than lanes; one too short to keep a step, two of several blocks.
+    let lengths = [40, 25, 2, 600, 259, 30, 31, 32, 33, 34, 35, 36];
+    let data: Vec<(Vec<f64>, Vec<f64>)> = lengths
+        .iter()
+        .enumerate()
+        .map(|(i, &len)| (signal(len, 2, 11 * i), signal(len, 2, 11 * i + 5)))
+        .collect();
+    let sequences: Vec<Sequence<'_>> = data.iter().map(|(u, y)| Sequence::new(u, y)).collect();
+    esn.fit(&sequences).unwrap();
     // Harvest by hand: reset per sequence, input [u, 0.4·y(t−1)], features [x, u, 1].
-    let (rows, targets) = hand_harvest(&esn, &[(&u1, &y1), (&u2, &y2)], true);
-    assert_eq!(rows.len(), 37 + 22);
+    let pairs: Vec<(&Vec<f64>, &Vec<f64>)> = data.iter().map(|(u, y)| (u, y)).collect();
+    let (rows, targets) = hand_harvest(&esn, &pairs, true);
+    let kept: usize = lengths.iter().map(|&len| len.saturating_sub(3)).sum();
+    assert_eq!(rows.len(), kept);
+    assert_eq!(esn.readout().diagnostics().samples, kept);
     let f = 15; // 12 units + 2 inputs + constant
     for o in 0..2 {
         let mut a = vec![0.0; f * f];
@@ -116,15 +131,49 @@ fn fit_equals_a_dense_ridge_solve_on_hand_harvested_features() {
             }
         }
         for i in 0..f - 1 {
-            a[i * f + i] += 1e-3; // the constant is not penalized
+            a[i * f + i] += 0.1; // the constant is not penalized
         }
         let w = dense_solve(a, b, f);
         let got = &esn.readout().weights()[o * 14..(o + 1) * 14];
         for (g, e) in got.iter().zip(&w[..14]) {
-            assert!((g - e).abs() < 1e-8 * e.abs().max(1.0), "{g} vs {e}");
+            assert!((g - e).abs() < 1e-9 * e.abs().max(1.0), "{g} vs {e}");
         }
-        assert!((esn.readout().intercept()[o] - w[14]).abs() < 1e-8);
+        assert!((esn.readout().intercept()[o] - w[14]).abs() < 1e-9);
     }
+}
+
+#[test]
+fn a_diverging_harvest_names_the_step_and_keeps_the_readout() {
+    let config = EsnConfig {
+        reservoir: ReservoirConfig {
+            activation: crate::Activation::Identity,
+            spectral_radius: 3.0,
+            ..small_config().reservoir
+        },
+        feedback_scaling: None,
+        ..small_config()
+    };
+    let mut esn = config.build(&mut seeded_rng(2)).unwrap();
+    let (u, y) = (signal(600, 2, 0), signal(600, 1, 3));
+    let before = esn.readout().clone();
+    // The first kept step whose state is no longer finite, stepping by hand.
+    let reservoir = esn.reservoir();
+    let mut x = reservoir.zero_state();
+    let first_bad = (0..600)
+        .find(|&t| {
+            reservoir.step_unchecked(&mut x, &u[2 * t..2 * t + 2]);
+            t >= 3 && x.as_slice().iter().any(|v| !v.is_finite())
+        })
+        .expect("a linear reservoir with radius 3 overflows");
+    let y2: Vec<f64> = y.iter().flat_map(|&v| [v, -v]).collect();
+    match esn.fit(&[Sequence::new(&u, &y2)]) {
+        Err(Error::NotFinite { what, index }) => {
+            assert!(what.contains("diverged"), "{what}");
+            assert_eq!(index, first_bad);
+        }
+        other => panic!("expected NotFinite, got {other:?}"),
+    }
+    assert_eq!(esn.readout(), &before);
 }
 
 #[test]
@@ -135,7 +184,8 @@ fn harvest_is_bit_identical_whatever_the_thread_count() {
         ..small_config()
     };
     let esn = config.build(&mut seeded_rng(1)).unwrap();
-    // Seven short episodes and one of 600 steps, whose sums are split into two parts.
+    // Seven short episodes and one of 600 steps (three blocks), each block's sums split
+    // into two parts.
     let data: Vec<(Vec<f64>, Vec<f64>)> = (0..8)
         .map(|i| {
             let len = if i == 7 { 600 } else { 30 + 3 * i };

@@ -50,6 +50,36 @@ pub(super) fn first_bad_sum(
         .or_else(|| (0..rhs_len).find(|&i| !rhs_ok(i)).map(|i| m * m + i))
 }
 
+/// Completes augmented sums from a batch's cross products (`cross` = `XᵀW[Y, 1]`,
+/// column-major n × (n_o + 1)): row n of the Gram matrix (`Σ w_t x_t`, then `Σ w_t`) and
+/// `MᵀY` (`XᵀWY`, then `Σ w_t y_t`); then finds the first entry that overflowed, as
+/// [`first_bad_sum`] (every input is finite, but finite values can still overflow: in a
+/// square, a state × target product, or a sum).
+pub(super) fn assemble_augmented(
+    gram: &mut [f64],
+    rhs: &mut [f64],
+    cross: &[f64],
+    (n, n_o): (usize, usize),
+    weight_sum: f64,
+    target_sums: &[f64],
+) -> Option<usize> {
+    let m = n + 1;
+    for j in 0..n {
+        gram[j * m + n] = cross[n_o * n + j];
+    }
+    gram[n * m + n] = weight_sum;
+    for o in 0..n_o {
+        rhs[o * m..o * m + n].copy_from_slice(&cross[o * n..(o + 1) * n]);
+        rhs[o * m + n] = target_sums[o];
+    }
+    first_bad_sum(
+        m,
+        rhs.len(),
+        |i| gram[i].is_finite(),
+        |i| rhs[i].is_finite(),
+    )
+}
+
 /// Widens row-major f32 (or other) rows to f64, in the same layout.
 pub(super) fn widen<T: Element>(out: &mut Vec<f64>, xs: &[T]) {
     out.clear();

@@ -37,6 +37,7 @@ mod normal_equations;
 mod ridge;
 mod rls;
 mod solve;
+mod stream;
 #[cfg(test)]
 pub(crate) mod tests;
 mod trainer;
@@ -48,6 +49,7 @@ pub use normal_equations::NormalEquations;
 pub use ridge::{Ridge, Solver};
 pub use rls::{Rls, RlsConfig};
 pub use solve::{FitDiagnostics, SolverUsed};
+pub(crate) use stream::RowStream;
 pub use trainer::{RidgeTrainer, Trainer};
 
 use crate::{Error, Result};

@@ -3,7 +3,9 @@
 
 #[cfg(doc)]
 use super::Ridge;
-use super::batch::{BatchSums, MIN_PART_ROWS, Part, Workspace, first_bad_sum, sum_part};
+use super::batch::{
+    BatchSums, MIN_PART_ROWS, Part, Workspace, assemble_augmented, first_bad_sum, sum_part,
+};
 use super::compensated::CompensatedSums;
 use super::{Element, check_sizes};
 use crate::error::{check_finite, check_len};
@@ -580,22 +582,13 @@ impl NormalEquations {
         // Assemble the augmented sums: row n of the Gram matrix and of MᵀY.
         let work = &mut self.work;
         work.rhs.resize(m * n_o, 0.0);
-        let (cross, gram, rhs) = (&work.cross, &mut work.gram, &mut work.rhs);
-        for j in 0..n {
-            gram[j * m + n] = cross[n_o * n + j];
-        }
-        gram[n * m + n] = work.weight_sum;
-        for o in 0..n_o {
-            rhs[o * m..o * m + n].copy_from_slice(&cross[o * n..(o + 1) * n]);
-            rhs[o * m + n] = work.target_sums[o];
-        }
-        // Every state and target is finite here, but finite values can still overflow:
-        // in a square, a state × target product, or the sum of the parts.
-        if let Some(index) = first_bad_sum(
-            m,
-            rhs.len(),
-            |i| gram[i].is_finite(),
-            |i| rhs[i].is_finite(),
+        if let Some(index) = assemble_augmented(
+            &mut work.gram,
+            &mut work.rhs,
+            &work.cross,
+            (n, n_o),
+            work.weight_sum,
+            &work.target_sums,
         ) {
             return Err(Error::NotFinite {
                 what: "batch sums (finite values overflow; index into the Gram matrix, then MᵀY)",

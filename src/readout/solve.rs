@@ -32,6 +32,33 @@ impl NormalEquations {
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn solve(&self, ridge: &Ridge) -> Result<Readout> {
+        let system = Sums {
+            n_features: self.n_features,
+            n_outputs: self.n_outputs,
+            samples: self.samples,
+            total_weight: self.total_weight(),
+            gram: &|i| self.gram.value(i),
+            rhs: &|i| self.rhs.value(i),
+        };
+        system.solve(ridge)
+    }
+}
+
+/// Augmented sums to solve, however they are stored: the Gram matrix `(n+1) × (n+1)`
+/// column-major (lower triangle read) and `MᵀY` `(n+1) × n_o` column-major, read through
+/// `gram(index)` / `rhs(index)`.
+pub(super) struct Sums<'a> {
+    pub(super) n_features: usize,
+    pub(super) n_outputs: usize,
+    pub(super) samples: usize,
+    pub(super) total_weight: f64,
+    pub(super) gram: &'a dyn Fn(usize) -> f64,
+    pub(super) rhs: &'a dyn Fn(usize) -> f64,
+}
+
+impl Sums<'_> {
+    /// [`NormalEquations::solve`] of these sums.
+    pub(super) fn solve(&self, ridge: &Ridge) -> Result<Readout> {
         ridge.validate()?;
         if self.samples == 0 {
             return Err(Error::NotEnoughSamples {
@@ -48,19 +75,20 @@ impl NormalEquations {
                 expected: "small enough that λ plus the Gram diagonal stays finite",
             });
         }
+        // The Cholesky factor overwrites `a`; a failed one rebuilds it for what follows.
         let (x, rank, condition, used) = match ridge.solver {
-            Solver::Cholesky => match cholesky_solve(&a, &b) {
-                Some((x, cond)) => (x, a.nrows(), cond, SolverUsed::Cholesky),
-                None => return Err(singular_error(&a, ridge.lambda)),
+            Solver::Cholesky => match cholesky_solve(a, &b) {
+                Some((x, cond)) => (x, b.nrows(), cond, SolverUsed::Cholesky),
+                None => return Err(singular_error(&self.system(ridge).0, ridge.lambda)),
             },
             Solver::PseudoInverse { rcond } => {
                 let (x, rank, cond) = pseudo_inverse_solve(&a, &b, rcond);
                 (x, rank, cond, SolverUsed::PseudoInverse)
             }
-            Solver::CholeskyOrPseudoInverse { rcond } => match cholesky_solve(&a, &b) {
-                Some((x, cond)) => (x, a.nrows(), cond, SolverUsed::Cholesky),
+            Solver::CholeskyOrPseudoInverse { rcond } => match cholesky_solve(a, &b) {
+                Some((x, cond)) => (x, b.nrows(), cond, SolverUsed::Cholesky),
                 None => {
-                    let (x, rank, cond) = pseudo_inverse_solve(&a, &b, rcond);
+                    let (x, rank, cond) = pseudo_inverse_solve(&self.system(ridge).0, &b, rcond);
                     (x, rank, cond, SolverUsed::PseudoInverse)
                 }
             },
@@ -88,7 +116,7 @@ impl NormalEquations {
         }
         let diagnostics = FitDiagnostics {
             samples: self.samples,
-            total_weight: self.total_weight(),
+            total_weight: self.total_weight,
             rank,
             condition_estimate: condition,
             solver_used: used,
@@ -108,25 +136,24 @@ impl NormalEquations {
         let mut a = Mat::<f64>::zeros(size, size);
         for j in 0..size {
             for i in j..size {
-                a[(i, j)] = self.gram.value(j * m + i);
+                a[(i, j)] = (self.gram)(j * m + i);
             }
         }
         for i in 0..self.n_features {
             a[(i, i)] += ridge.lambda;
         }
-        let b = Mat::from_fn(size, self.n_outputs, |i, o| self.rhs.value(o * m + i));
+        let b = Mat::from_fn(size, self.n_outputs, |i, o| (self.rhs)(o * m + i));
         (a, b)
     }
 }
 
-/// Cholesky factor-and-solve with `Par::Seq`. `None` if the matrix is not numerically
+/// Cholesky factor (in place of the system) and solve, with `Par::Seq`. `None` if the matrix is not numerically
 /// positive definite: a non-positive pivot, or squared pivots spanning more than
 /// `1/(size·ε)` (the smallest is then indistinguishable from rounding noise).
 /// Returns the solution and the pivot-based condition estimate (a lower bound).
-fn cholesky_solve(a: &Mat<f64>, b: &Mat<f64>) -> Option<(Mat<f64>, f64)> {
+fn cholesky_solve(mut l: Mat<f64>, b: &Mat<f64>) -> Option<(Mat<f64>, f64)> {
     use faer::linalg::cholesky::llt;
-    let size = a.nrows();
-    let mut l = a.clone();
+    let size = l.nrows();
     let scratch = llt::factor::cholesky_in_place_scratch::<f64>(size, Par::Seq, Default::default());
     let mut mem = MemBuffer::new(scratch);
     llt::factor::cholesky_in_place(
