@@ -19,7 +19,7 @@ use rand::Rng;
 /// | `state_noise` | 0 | finite, ≥ 0 | amplitude ν of uniform noise on the state during training |
 /// | `noise_seed` | 0 | — | seed of the training noise |
 /// | `learner` | [`EsnLearner::Ridge`] | valid [`EsnLearner`] | the readout learner: ridge with `ridge`, or online RLS / LMS (see [`Esn::fit`]) |
-/// | `sum_parts` | 2 | ≥ 1 | parts each sequence's normal-equation sums are split into and computed in parallel ([`NormalEquations::with_threads`](crate::NormalEquations::with_threads)); the fit depends on this number, never on the thread count |
+/// | `sum_parts` | 1 | ≥ 1 | parts the Gram rows that the second thread of a ridge fit sums are split into, run in parallel on rayon's global pool (see [`Esn::fit`](super::Esn::fit)); the fit depends on this number, never on the thread count |
 ///
 /// **Feedback.** `W_fb` (units × o) is drawn exactly like `W_in`, from
 /// `reservoir.input_weights` and `reservoir.input_density`: the reservoir is built with
@@ -64,7 +64,8 @@ pub struct EsnConfig {
     pub state_noise: f64,
     /// Seed of the training noise.
     pub noise_seed: u64,
-    /// Parts each sequence's sums are split into (computed in parallel), ≥ 1.
+    /// Parts the second thread's share of each block's ridge sums is split into (run in
+    /// parallel), ≥ 1.
     pub sum_parts: usize,
     /// The readout learner (models saved without it load as ridge).
     ///
@@ -107,7 +108,7 @@ impl Default for EsnConfig {
             feedback_scaling: None,
             state_noise: 0.0,
             noise_seed: 0,
-            sum_parts: 2,
+            sum_parts: 1,
             learner: EsnLearner::Ridge,
             non_exhaustive: crate::NonExhaustive::default(),
         }

@@ -1,19 +1,27 @@
 //! Training: harvest the features of every sequence block by block and sum each block
 //! into the readout's normal equations while the next one is harvested.
 
-use super::learner::Accumulator;
+use super::learner::{Accumulator, Consumer};
 use super::{Esn, EsnState, Sequence};
+use crate::readout::GramPart;
 use crate::{Error, Result, SeededRng};
 use rand::RngExt;
 use rayon::prelude::*;
+use std::sync::mpsc;
 
-/// Kept steps per harvested block: ≈ 0.8 MB of features at 400 units, so a block is
-/// still in cache when it is summed.
-pub(super) const BLOCK_ROWS: usize = 256;
+/// Kept steps per harvested block: ≈ 0.4 MB of features at 400 units, so the few
+/// blocks in flight stay in cache (and cost few fresh pages).
+pub(super) const BLOCK_ROWS: usize = 128;
 
 /// Sequences harvested side by side for a batch learner. A constant, not the thread
 /// count, because it fixes the order in which blocks are summed.
 pub(super) const LANES: usize = 8;
+
+/// Harvested blocks waiting for the consumer, at most (memory: a few blocks).
+const QUEUE: usize = 2;
+
+/// A side's first rejected block: its number in summation order, and the error.
+type Failure = Box<(usize, Error)>;
 
 impl Esn {
     /// Fits the readout on the features of all `sequences` with the configured
@@ -23,18 +31,21 @@ impl Esn {
     /// value fed back at step t is the target y(t−1) (teacher forcing). The first
     /// `washout` steps of each sequence are driven but not used.
     ///
-    /// **How.** The kept steps are harvested in blocks of 256, and each block is summed
-    /// into the learner while the next blocks are harvested (both on rayon's pool), so the
-    /// features are never stored whole: memory is O(F²) plus a few blocks. Up to 8
-    /// sequences are harvested side by side, one block each per round, and the round's
-    /// blocks are summed in lane order (a finished sequence's lane goes to the next
-    /// sequence). Each block's ridge sums are split into
-    /// [`sum_parts`](super::EsnConfig::sum_parts) parts computed in parallel. Block
-    /// boundaries, lanes and parts are fixed by the sizes alone, so the readout has the
-    /// same bits whatever the thread count. An online learner
+    /// **How.** The kept steps are harvested in blocks of 128 on the calling thread and
+    /// summed as they come, so the features are never stored whole (memory: O(F²) plus a
+    /// few blocks). The calling thread sums the first rows of each block's Gram matrix
+    /// itself, while the block is hot in its cache; a second thread sums the rest (split
+    /// into [`sum_parts`](super::EsnConfig::sum_parts) parts, on rayon's global pool) and the
+    /// cross products, a block or two behind. How many Gram rows the harvesting thread
+    /// takes comes from a cost model of a step against a Gram row, so that both threads
+    /// finish together. Up to 8 sequences are harvested side by side (on rayon's pool),
+    /// one block each per round, and each round's blocks are summed in lane order (a
+    /// finished sequence's lane goes to the next sequence). Block boundaries, lanes and
+    /// the split of the Gram matrix are fixed by the sizes alone, so the readout has the
+    /// same bits whatever the thread count or the machine. An online learner
     /// ([`EsnLearner::Rls`](super::EsnLearner::Rls) / [`Lms`](super::EsnLearner::Lms))
-    /// starts afresh and gets one lane: it is fed the kept rows one by one, in sequence
-    /// order and then time order.
+    /// starts afresh, on the second thread, with one lane: it is fed the kept rows one by
+    /// one, in sequence order and then time order.
     ///
     /// Cost: O(T · (nnz(W) + n · (m + o))) for the harvest, then for ridge O(T · F²) for
     /// the sums and O(F³) for the solve, for RLS O(T · F²), for LMS O(T · F) (T kept
@@ -83,56 +94,133 @@ impl Esn {
             self.config.outputs,
             self.config.sum_parts,
         )?;
-        let esn: &Esn = self;
-        let lanes_wanted = if learner.is_online() { 1 } else { LANES };
+        let lanes = if learner.is_online() { 1 } else { LANES };
+        let head_rows = self.head_rows();
+        let (head, consumer) = learner.sides(head_rows);
+        self.pipeline(sequences, lanes, head, consumer)?;
+        self.readout = learner.readout()?;
+        Ok(())
+    }
+
+    /// Harvests every sequence (`lanes` side by side) on this thread, summing each block
+    /// into `head` at once, and hands the blocks through a short queue to `consumer` on a
+    /// thread of its own. Returns the error of the first block (in summation order) that
+    /// either side rejects.
+    fn pipeline(
+        &self,
+        sequences: &[Sequence<'_>],
+        lanes: usize,
+        head: Option<GramPart<'_>>,
+        mut consumer: Consumer<'_>,
+    ) -> Result<()> {
+        let features = self.config.features();
+        let (to_consumer, from_producer) = mpsc::sync_channel::<(usize, Block<'_>)>(QUEUE);
+        let (recycle, recycled) = mpsc::channel::<Vec<f64>>();
+        let (produced, consumed) = std::thread::scope(|scope| {
+            let consuming = scope.spawn(move || {
+                for (ordinal, block) in from_producer {
+                    consumer
+                        .absorb(&block.features, block.targets)
+                        .map_err(|e| Box::new((ordinal, block.locate(e, features))))?;
+                    // The producer may be gone (it failed): then nothing reuses it.
+                    let _ = recycle.send(block.features);
+                }
+                Ok::<(), Failure>(())
+            });
+            let produced = self.produce(sequences, lanes, head, to_consumer, recycled);
+            let consumed = consuming
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            (produced, consumed)
+        });
+        match (produced, consumed) {
+            (Err(a), Err(b)) => Err(if a.0 <= b.0 { a.1 } else { b.1 }),
+            (Err(failure), Ok(())) | (Ok(()), Err(failure)) => Err(failure.1),
+            (Ok(()), Ok(())) => Ok(()),
+        }
+    }
+
+    /// The producing side of [`pipeline`](Self::pipeline): blocks numbered in summation
+    /// order (rounds, then lanes). Stops early, without error, if the consumer stopped.
+    fn produce<'s>(
+        &self,
+        sequences: &[Sequence<'s>],
+        lanes_wanted: usize,
+        mut head: Option<GramPart<'_>>,
+        to_consumer: mpsc::SyncSender<(usize, Block<'s>)>,
+        recycled: mpsc::Receiver<Vec<f64>>,
+    ) -> std::result::Result<(), Failure> {
+        let (features, washout) = (self.config.features(), self.config.washout);
         let mut waiting = sequences
             .iter()
             .enumerate()
-            .filter(|(_, s)| s.targets.len() / esn.config.outputs > washout);
-        let mut lanes: Vec<Harvester<'_>> = Vec::new();
-        let mut spare: Vec<Vec<f64>> = Vec::new();
-        let mut ready: Vec<Block<'_>> = Vec::new();
+            .filter(|(_, s)| s.targets.len() / self.config.outputs > washout);
+        let mut lanes: Vec<Harvester<'s>> = Vec::new();
+        let mut ordinal = 0;
         loop {
             lanes.retain(|lane| !lane.finished());
             while lanes.len() < lanes_wanted {
                 match waiting.next() {
-                    Some((index, sequence)) => lanes.push(Harvester::new(esn, index, *sequence)),
+                    Some((index, sequence)) => lanes.push(Harvester::new(self, index, *sequence)),
                     None => break,
                 }
             }
-            if lanes.is_empty() && ready.is_empty() {
-                break;
+            if lanes.is_empty() {
+                return Ok(());
             }
             let mut buffers: Vec<Vec<f64>> = lanes
                 .iter()
-                .map(|_| spare.pop().unwrap_or_default())
+                .map(|_| recycled.try_recv().unwrap_or_default())
                 .collect();
-            // This thread sums (its parts spawn more tasks); the harvest is the task
-            // another thread steals first.
-            let (summed, harvested) = rayon::join(
-                || sum_blocks(&mut learner, &ready, esn.config.features()),
-                || {
-                    lanes
-                        .par_iter_mut()
-                        .zip(buffers.par_iter_mut())
-                        .map(|(lane, features)| lane.next_block(esn, features))
-                        .collect::<Vec<_>>()
-                },
-            );
-            summed?;
-            spare.extend(ready.drain(..).map(|block| block.features));
-            ready = harvested
-                .into_iter()
-                .zip(buffers)
-                .map(|((first_step, targets), features)| Block {
+            let harvested: Vec<(usize, &'s [f64])> = match lanes.as_mut_slice() {
+                [lane] => vec![lane.next_block(self, &mut buffers[0])],
+                lanes => lanes
+                    .par_iter_mut()
+                    .zip(buffers.par_iter_mut())
+                    .map(|(lane, features)| lane.next_block(self, features))
+                    .collect(),
+            };
+            for ((first_step, targets), features_buffer) in harvested.into_iter().zip(buffers) {
+                let block = Block {
                     first_step,
                     targets,
-                    features,
-                })
-                .collect();
+                    features: features_buffer,
+                };
+                if let Some(head) = head.as_mut() {
+                    head.push(&block.features, block.targets)
+                        .map_err(|e| Box::new((ordinal, block.locate(e, features))))?;
+                }
+                if to_consumer.send((ordinal, block)).is_err() {
+                    return Ok(()); // the consumer failed: its error is the one to report
+                }
+                ordinal += 1;
+            }
         }
-        self.readout = learner.readout()?;
-        Ok(())
+    }
+
+    /// Gram rows the harvesting thread sums itself: the share f of the Gram work that
+    /// balances the two threads, harvest + f · Gram = (1 − f) · Gram, from a cost model
+    /// of one kept step (≈ 0.16 ns per non-zero of W and W_in, 1.7 ns per unit, 3 ns
+    /// more per unit with training noise) and of its Gram row (≈ 0.02 ns · F²). Sizes
+    /// alone decide it, so the fit's bits never depend on the machine or the threads.
+    pub(super) fn head_rows(&self) -> usize {
+        let reservoir = &self.reservoir;
+        let n = reservoir.units() as f64;
+        let input_nnz = reservoir
+            .input_weights()
+            .iter()
+            .filter(|w| **w != 0.0)
+            .count();
+        let per_unit = if self.config.state_noise > 0.0 {
+            4.7
+        } else {
+            1.7
+        };
+        let harvest = 0.16 * (reservoir.weights().nnz() + input_nnz) as f64 + per_unit * n;
+        let features = self.config.features() as f64;
+        let gram = 0.02 * features * features;
+        let share = ((gram - harvest) / (2.0 * gram)).clamp(0.0, 0.5);
+        (features * share.sqrt()).round() as usize
     }
 }
 
@@ -207,18 +295,21 @@ impl<'s> Harvester<'s> {
     }
 }
 
-/// Sums a round's blocks into the learner, in lane order.
-fn sum_blocks(learner: &mut Accumulator, blocks: &[Block<'_>], features: usize) -> Result<()> {
-    for block in blocks {
-        learner.add(&block.features, block.targets).map_err(|e| match e {
-            Error::NotFinite { what: "states", index } => Error::NotFinite {
+impl Block<'_> {
+    /// `error` of this block, a non-finite state turned into the step where the
+    /// reservoir diverged.
+    fn locate(&self, error: Error, features: usize) -> Error {
+        match error {
+            Error::NotFinite {
+                what: "states",
+                index,
+            } => Error::NotFinite {
                 what: "harvested states (the reservoir diverged; index = the step of its sequence)",
-                index: block.first_step + index / features,
+                index: self.first_step + index / features,
             },
             other => other,
-        })?;
+        }
     }
-    Ok(())
 }
 
 /// The training-noise stream of sequence `index`.

@@ -1,6 +1,6 @@
 //! [`EsnLearner`]: which readout learner [`Esn::fit`](super::Esn::fit) uses.
 
-use crate::readout::{Lms, LmsConfig, Rls, RlsConfig, RowStream, Trainer};
+use crate::readout::{GramPart, Lms, LmsConfig, Rls, RlsConfig, RowStream, Trainer};
 use crate::{Readout, Result, Ridge};
 
 /// How an [`Esn`](super::Esn)'s readout is learned from the harvested features.
@@ -99,9 +99,18 @@ pub(super) enum Accumulator {
     Online(Box<dyn Trainer + Send>),
 }
 
+/// The side of a fit that absorbs each harvested block after the harvesting thread is
+/// done with it (on its own thread).
+pub(super) enum Consumer<'a> {
+    /// The Gram rows and cross products the harvesting thread does not sum.
+    Sums(GramPart<'a>),
+    /// The online learner.
+    Online(&'a mut (dyn Trainer + Send)),
+}
+
 impl Accumulator {
-    /// An empty accumulator for `learner` over `features` × `outputs`; each block's sums
-    /// are split into `sum_parts` parts.
+    /// An empty accumulator for `learner` over `features` × `outputs`; the Gram rows the
+    /// harvesting thread does not sum are split into `sum_parts` parts.
     pub(super) fn new(
         learner: &EsnLearner,
         ridge: &Ridge,
@@ -127,19 +136,33 @@ impl Accumulator {
         matches!(self, Accumulator::Online(_))
     }
 
-    /// Absorbs a block of rows (row-major) and their targets, in order.
-    pub(super) fn add(&mut self, rows: &[f64], targets: &[f64]) -> Result<()> {
+    /// The harvesting thread's share (Gram rows `0..head_rows`, none for an online
+    /// learner) and the consumer's.
+    pub(super) fn sides(&mut self, head_rows: usize) -> (Option<GramPart<'_>>, Consumer<'_>) {
         match self {
-            Accumulator::Sums(stream, _) => stream.push(rows, targets),
-            Accumulator::Online(trainer) => trainer.train_batch(rows, targets),
+            Accumulator::Sums(stream, _) => {
+                let (head, tail) = stream.split(head_rows);
+                (Some(head), Consumer::Sums(tail))
+            }
+            Accumulator::Online(trainer) => (None, Consumer::Online(trainer.as_mut())),
         }
     }
 
     /// The fitted readout.
-    pub(super) fn readout(&mut self) -> Result<Readout> {
+    pub(super) fn readout(self) -> Result<Readout> {
         match self {
-            Accumulator::Sums(stream, ridge) => stream.solve(ridge),
+            Accumulator::Sums(stream, ridge) => stream.solve(&ridge),
             Accumulator::Online(trainer) => trainer.readout(),
+        }
+    }
+}
+
+impl Consumer<'_> {
+    /// Absorbs a block of rows (row-major) and their targets, in order.
+    pub(super) fn absorb(&mut self, rows: &[f64], targets: &[f64]) -> Result<()> {
+        match self {
+            Consumer::Sums(part) => part.push(rows, targets),
+            Consumer::Online(trainer) => trainer.train_batch(rows, targets),
         }
     }
 }

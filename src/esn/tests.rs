@@ -219,18 +219,79 @@ fn harvest_is_bit_identical_whatever_the_thread_count() {
         ..config.clone()
     };
     assert_ne!(one, fit_with(2, &other));
-    // The part count, not the thread count, decides the rounding: one part agrees closely.
-    let single = EsnConfig {
-        sum_parts: 1,
+    // The part count, not the thread count, decides the rounding: three parts (run on
+    // rayon's pool) give their own bits at any thread count, and agree closely.
+    let three = EsnConfig {
+        sum_parts: 3,
         ..config.clone()
     };
-    let single_weights: Vec<f64> = fit_with(3, &single)
-        .iter()
-        .map(|&b| f64::from_bits(b))
-        .collect();
-    for (a, b) in one.iter().map(|&b| f64::from_bits(b)).zip(&single_weights) {
+    let three_bits = fit_with(3, &three);
+    assert_eq!(three_bits, fit_with(1, &three));
+    for (a, b) in one.iter().zip(&three_bits) {
+        let (a, b) = (f64::from_bits(*a), f64::from_bits(*b));
         assert!((a - b).abs() <= 1e-6 * b.abs().max(1.0), "{a} vs {b}");
     }
+}
+
+/// A network large enough that the harvesting thread sums part of each block's Gram
+/// matrix itself: the fit still equals the sums of hand-harvested rows, whatever the
+/// thread count.
+#[test]
+fn a_fit_whose_gram_is_split_between_threads_equals_the_hand_harvest() {
+    let config = EsnConfig {
+        reservoir: ReservoirConfig {
+            units: 200,
+            inputs: 1,
+            density: 0.05,
+            ..EsnConfig::default().reservoir
+        },
+        washout: 10,
+        // λ = 1 keeps the system well conditioned, so that the comparison is sharp.
+        ridge: Ridge {
+            lambda: 1.0,
+            ..Ridge::default()
+        },
+        ..EsnConfig::default()
+    };
+    let esn = config.build(&mut seeded_rng(6)).unwrap();
+    let head = esn.head_rows();
+    assert!(head > 0 && head < 201, "{head}");
+    let data: Vec<(Vec<f64>, Vec<f64>)> = [700, 90, 300]
+        .iter()
+        .enumerate()
+        .map(|(i, &len)| (signal(len, 1, 7 * i), signal(len, 1, 7 * i + 3)))
+        .collect();
+    let sequences: Vec<Sequence<'_>> = data.iter().map(|(u, y)| Sequence::new(u, y)).collect();
+    let mut expected = NormalEquations::new(201, 1).unwrap();
+    for (u, y) in &data {
+        let states = esn.reservoir().run(u).unwrap();
+        for (t, x) in states.chunks_exact(200).enumerate().skip(10) {
+            let mut z = x.to_vec();
+            z.push(u[t]);
+            expected.add(&z, &y[t..=t]).unwrap();
+        }
+    }
+    let expected = expected.solve(&config.ridge).unwrap();
+    let fit_with = |threads: usize| {
+        let mut esn = esn.clone();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| esn.fit(&sequences)).unwrap();
+        esn.readout().clone()
+    };
+    let got = fit_with(1);
+    assert_eq!(got.diagnostics().samples, 690 + 80 + 290);
+    for (g, e) in got
+        .weights()
+        .iter()
+        .chain(got.intercept())
+        .zip(expected.weights().iter().chain(expected.intercept()))
+    {
+        assert!((g - e).abs() < 1e-9 * e.abs().max(1.0), "{g} vs {e}");
+    }
+    assert_eq!(got, fit_with(4));
 }
 
 #[test]

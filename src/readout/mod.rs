@@ -49,7 +49,7 @@ pub use normal_equations::NormalEquations;
 pub use ridge::{Ridge, Solver};
 pub use rls::{Rls, RlsConfig};
 pub use solve::{FitDiagnostics, SolverUsed};
-pub(crate) use stream::RowStream;
+pub(crate) use stream::{GramPart, RowStream};
 pub use trainer::{RidgeTrainer, Trainer};
 
 use crate::{Error, Result};

@@ -5,7 +5,7 @@ use super::{NormalEquations, Readout, Ridge, Solver};
 use crate::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, Par};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 impl NormalEquations {
     /// Solves the (regularized) normal equations and returns the fitted readout.
@@ -32,33 +32,42 @@ impl NormalEquations {
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn solve(&self, ridge: &Ridge) -> Result<Readout> {
-        let system = Sums {
+        Sums {
             n_features: self.n_features,
             n_outputs: self.n_outputs,
             samples: self.samples,
             total_weight: self.total_weight(),
-            gram: &|i| self.gram.value(i),
+            gram: Gram::Read(&|i| self.gram.value(i)),
             rhs: &|i| self.rhs.value(i),
-        };
-        system.solve(ridge)
+        }
+        .solve(ridge)
     }
 }
 
 /// Augmented sums to solve, however they are stored: the Gram matrix `(n+1) × (n+1)`
 /// column-major (lower triangle read) and `MᵀY` `(n+1) × n_o` column-major, read through
-/// `gram(index)` / `rhs(index)`.
+/// `rhs(index)`.
 pub(super) struct Sums<'a> {
     pub(super) n_features: usize,
     pub(super) n_outputs: usize,
     pub(super) samples: usize,
     pub(super) total_weight: f64,
-    pub(super) gram: &'a dyn Fn(usize) -> f64,
+    pub(super) gram: Gram<'a>,
     pub(super) rhs: &'a dyn Fn(usize) -> f64,
+}
+
+/// Where the Gram matrix of [`Sums`] is.
+pub(super) enum Gram<'a> {
+    /// Read through `gram(index)`; the system is built in a matrix of its own.
+    Read(&'a dyn Fn(usize) -> f64),
+    /// This buffer, which the solve overwrites: the system is factored in place (a packed
+    /// copy of its lower triangle kept in case the factorization fails).
+    Buffer(&'a mut [f64]),
 }
 
 impl Sums<'_> {
     /// [`NormalEquations::solve`] of these sums.
-    pub(super) fn solve(&self, ridge: &Ridge) -> Result<Readout> {
+    pub(super) fn solve(self, ridge: &Ridge) -> Result<Readout> {
         ridge.validate()?;
         if self.samples == 0 {
             return Err(Error::NotEnoughSamples {
@@ -67,28 +76,67 @@ impl Sums<'_> {
                 available: 0,
             });
         }
-        let (a, b) = self.system(ridge);
-        if (0..a.nrows()).any(|i| !a[(i, i)].is_finite()) {
+        let (n, n_o, m) = (self.n_features, self.n_outputs, self.n_features + 1);
+        let size = if ridge.fit_intercept { m } else { n };
+        let b = Mat::from_fn(size, n_o, |i, o| (self.rhs)(o * m + i));
+        let mut built;
+        let (mut a, read) = match self.gram {
+            Gram::Read(gram) => {
+                built = Mat::<f64>::zeros(size, size);
+                fill_lower(built.as_mut(), |i, j| gram(j * m + i), n, ridge.lambda);
+                (built.as_mut(), Some(gram))
+            }
+            Gram::Buffer(buffer) => {
+                let mut view = MatMut::from_column_major_slice_mut(buffer, m, m)
+                    .submatrix_mut(0, 0, size, size);
+                for i in 0..n {
+                    view[(i, i)] += ridge.lambda;
+                }
+                (view, None)
+            }
+        };
+        if (0..size).any(|i| !a[(i, i)].is_finite()) {
             return Err(Error::InvalidParameter {
                 name: "lambda",
                 value: ridge.lambda.to_string(),
                 expected: "small enough that λ plus the Gram diagonal stays finite",
             });
         }
-        // The Cholesky factor overwrites `a`; a failed one rebuilds it for what follows.
+        // A failed Cholesky leaves `a` overwritten: the system is rebuilt from the sums,
+        // or from a packed copy of its lower triangle (half the memory of a new matrix).
+        let copy: Vec<f64> = match read {
+            Some(_) => Vec::new(),
+            None => (0..size)
+                .flat_map(|j| (j..size).map(move |i| (i, j)))
+                .map(|(i, j)| a[(i, j)])
+                .collect(),
+        };
+        let restore = |mut a: MatMut<'_, f64>| match read {
+            Some(gram) => fill_lower(a, |i, j| gram(j * m + i), n, ridge.lambda),
+            None => {
+                let lower = (0..size).flat_map(|j| (j..size).map(move |i| (i, j)));
+                for ((i, j), &v) in lower.zip(&copy) {
+                    a[(i, j)] = v;
+                }
+            }
+        };
         let (x, rank, condition, used) = match ridge.solver {
-            Solver::Cholesky => match cholesky_solve(a, &b) {
-                Some((x, cond)) => (x, b.nrows(), cond, SolverUsed::Cholesky),
-                None => return Err(singular_error(&self.system(ridge).0, ridge.lambda)),
+            Solver::Cholesky => match cholesky_solve(a.as_mut(), &b) {
+                Some((x, cond)) => (x, size, cond, SolverUsed::Cholesky),
+                None => {
+                    restore(a.as_mut());
+                    return Err(singular_error(a.as_ref(), ridge.lambda));
+                }
             },
             Solver::PseudoInverse { rcond } => {
-                let (x, rank, cond) = pseudo_inverse_solve(&a, &b, rcond);
+                let (x, rank, cond) = pseudo_inverse_solve(a.as_ref(), &b, rcond);
                 (x, rank, cond, SolverUsed::PseudoInverse)
             }
-            Solver::CholeskyOrPseudoInverse { rcond } => match cholesky_solve(a, &b) {
-                Some((x, cond)) => (x, b.nrows(), cond, SolverUsed::Cholesky),
+            Solver::CholeskyOrPseudoInverse { rcond } => match cholesky_solve(a.as_mut(), &b) {
+                Some((x, cond)) => (x, size, cond, SolverUsed::Cholesky),
                 None => {
-                    let (x, rank, cond) = pseudo_inverse_solve(&self.system(ridge).0, &b, rcond);
+                    restore(a.as_mut());
+                    let (x, rank, cond) = pseudo_inverse_solve(a.as_ref(), &b, rcond);
                     (x, rank, cond, SolverUsed::PseudoInverse)
                 }
             },
@@ -102,8 +150,6 @@ impl Sums<'_> {
                 index,
             });
         }
-        let n = self.n_features;
-        let n_o = self.n_outputs;
         let mut weights = vec![0.0; n_o * n];
         let mut intercept = vec![0.0; n_o];
         for o in 0..n_o {
@@ -123,27 +169,18 @@ impl Sums<'_> {
         };
         Readout::from_parts(n, n_o, weights, intercept, diagnostics)
     }
+}
 
-    /// The system `(A, B)` to solve: the Gram block (with the intercept row/column when
-    /// fitting one) plus λ on the diagonal of the feature block only.
-    fn system(&self, ridge: &Ridge) -> (Mat<f64>, Mat<f64>) {
-        let m = self.n_features + 1;
-        let size = if ridge.fit_intercept {
-            m
-        } else {
-            self.n_features
-        };
-        let mut a = Mat::<f64>::zeros(size, size);
-        for j in 0..size {
-            for i in j..size {
-                a[(i, j)] = (self.gram)(j * m + i);
-            }
+/// Writes the system's lower triangle, `gram(i, j)` plus λ on the first `n` diagonal
+/// entries (the intercept's is not penalized).
+fn fill_lower(mut a: MatMut<'_, f64>, gram: impl Fn(usize, usize) -> f64, n: usize, lambda: f64) {
+    for j in 0..a.ncols() {
+        for i in j..a.nrows() {
+            a[(i, j)] = gram(i, j);
         }
-        for i in 0..self.n_features {
-            a[(i, i)] += ridge.lambda;
-        }
-        let b = Mat::from_fn(size, self.n_outputs, |i, o| (self.rhs)(o * m + i));
-        (a, b)
+    }
+    for i in 0..n {
+        a[(i, i)] += lambda;
     }
 }
 
@@ -151,7 +188,7 @@ impl Sums<'_> {
 /// positive definite: a non-positive pivot, or squared pivots spanning more than
 /// `1/(size·ε)` (the smallest is then indistinguishable from rounding noise).
 /// Returns the solution and the pivot-based condition estimate (a lower bound).
-fn cholesky_solve(mut l: Mat<f64>, b: &Mat<f64>) -> Option<(Mat<f64>, f64)> {
+fn cholesky_solve(mut l: MatMut<'_, f64>, b: &Mat<f64>) -> Option<(Mat<f64>, f64)> {
     use faer::linalg::cholesky::llt;
     let size = l.nrows();
     let scratch = llt::factor::cholesky_in_place_scratch::<f64>(size, Par::Seq, Default::default());
@@ -179,7 +216,7 @@ fn cholesky_solve(mut l: Mat<f64>, b: &Mat<f64>) -> Option<(Mat<f64>, f64)> {
 
 /// Eigenvalues (ascending) and, if asked, eigenvectors of the symmetric `a` (lower
 /// triangle read), `Par::Seq`.
-fn symmetric_eigen(a: &Mat<f64>, vectors: bool) -> (Vec<f64>, Option<Mat<f64>>) {
+fn symmetric_eigen(a: MatRef<'_, f64>, vectors: bool) -> (Vec<f64>, Option<Mat<f64>>) {
     use faer::linalg::evd::{self, ComputeEigenvectors};
     let size = a.nrows();
     let mut s = faer::diag::Diag::<f64>::zeros(size);
@@ -217,7 +254,7 @@ fn rank_and_condition(eigenvalues: &[f64], rcond: f64) -> (usize, f64) {
     (rank, condition)
 }
 
-fn singular_error(a: &Mat<f64>, lambda: f64) -> Error {
+fn singular_error(a: MatRef<'_, f64>, lambda: f64) -> Error {
     let (eigenvalues, _) = symmetric_eigen(a, false);
     let size = a.nrows();
     let (rank, condition) = rank_and_condition(&eigenvalues, size as f64 * f64::EPSILON);
@@ -231,7 +268,7 @@ fn singular_error(a: &Mat<f64>, lambda: f64) -> Error {
 
 /// Minimum-norm solution `A⁺ B` through `A = U S Uᵀ`, dropping eigenvalues below
 /// `rcond · λ_max`. Returns the solution, the rank and the condition number.
-fn pseudo_inverse_solve(a: &Mat<f64>, b: &Mat<f64>, rcond: f64) -> (Mat<f64>, usize, f64) {
+fn pseudo_inverse_solve(a: MatRef<'_, f64>, b: &Mat<f64>, rcond: f64) -> (Mat<f64>, usize, f64) {
     let (s, u) = symmetric_eigen(a, true);
     let u = u.expect("eigenvectors were requested");
     let (rank, condition) = rank_and_condition(&s, rcond);
