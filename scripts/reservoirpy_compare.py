@@ -20,9 +20,12 @@ each library draws its own random weights from those distributions (so the compa
 is of the method over several reservoirs, not of one network); ReservoirPy's Ridge fits
 its bias as resq does. Training noise and output feedback are not compared.
 
-Times: "fit" is harvest + ridge solve on the training sequence; "per step" is one
-closed-loop generation step (output fed back as the next input), both wall clock on this
-machine, ReservoirPy through its public `Model.fit` / `Model.step`.
+Times: "fit" is harvest + ridge solve on the training sequence, after the model is
+built (resq: `EsnConfig::build`; ReservoirPy: `Model.initialize`, which draws the
+weights and scales W, so that its `Model.fit` does not also time that); "per step" is
+one closed-loop generation step (output fed back as the next input); "fit + generation"
+is the fit plus every generated step of the experiment (starts × horizon). All wall
+clock on this machine, ReservoirPy through its public `Model.fit` / `Model.step`.
 """
 
 import json
@@ -82,6 +85,7 @@ def mackey_glass(path):
         x = np.asarray(series)[:, None] - shift
         model = esn(s["units"], hp["spectral_radius"], hp["density"], hp["input_scale"],
                     hp["bias_scale"], hp["leak_rate"], hp["lambda"], seed)
+        model.initialize(x[:train], x[1:train + 1])
         t0 = time.perf_counter()
         model.fit(x[:train], x[1:train + 1], warmup=washout)
         fits.append(time.perf_counter() - t0)
@@ -99,6 +103,7 @@ def mackey_glass(path):
         "resq_accuracy": (s["nrmse84"]["mean"], s["nrmse84"]["std"]),
         "fit": np.mean(fits), "resq_fit": s["fit_seconds"],
         "step": np.mean(per_step), "resq_step": s["generate_seconds_per_step"],
+        "generated": starts * horizon,
     }
 
 
@@ -111,6 +116,7 @@ def forecast(path):
     n = data["narma10"]
     u, y, train = np.asarray(n["inputs"])[:, None], np.asarray(n["targets"])[:, None], n["train"]
     model = esn(units, 0.9, 0.05, 0.5, 0.2, 1.0, 1e-8, 100)
+    model.initialize(u[:train], y[:train])
     t0 = time.perf_counter()
     model.fit(u[:train], y[:train], warmup=100)
     fit = time.perf_counter() - t0
@@ -124,6 +130,7 @@ def forecast(path):
     x = np.asarray(lz["series"]).reshape(-1, 3)
     train, warmup, horizon, starts = lz["train"], lz["warmup"], lz["horizon"], lz["starts"]
     model = esn(units, ls["radius"], 0.05, ls["input_scale"], 0.2, 1.0, ls["lambda"], 200)
+    model.initialize(x[:train], x[1:train + 1])
     t0 = time.perf_counter()
     model.fit(x[:train], x[1:train + 1], warmup=100)
     fit = time.perf_counter() - t0
@@ -141,7 +148,8 @@ def forecast(path):
     vt = ls["valid_lyapunov_times"]
     results["lorenz"] = {"accuracy": (np.mean(times), np.std(times)), "resq_accuracy": (vt["mean"], vt["std"]),
                          "fit": fit, "resq_fit": ls["fit_seconds"],
-                         "step": gen_time / (starts * horizon), "resq_step": ls["generate_seconds_per_step"]}
+                         "step": gen_time / (starts * horizon), "resq_step": ls["generate_seconds_per_step"],
+                         "generated": starts * horizon}
     return results
 
 
@@ -159,16 +167,21 @@ def main():
     if not rows:
         sys.exit(f"no exported data in {directory}: run the examples with --export first")
     print("| experiment | resq | ReservoirPy | fit resq | fit ReservoirPy | fit speed-up "
-          "| step resq | step ReservoirPy | step speed-up |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| step resq | step ReservoirPy | step speed-up | fit + generation resq "
+          "| fit + generation ReservoirPy | fit + generation speed-up |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, r in rows:
         acc = lambda m, s: f"{m:.3g} ± {s:.2g}" if s else f"{m:.3g}"
-        step = ("—", "—", "—")
+        step = ("—",) * 6
         if "step" in r:
-            step = (f"{1e6 * r['resq_step']:.2f} µs", f"{1e6 * r['step']:.1f} µs", f"{r['step'] / r['resq_step']:.0f}×")
+            ours = r["resq_fit"] + r["generated"] * r["resq_step"]
+            theirs = r["fit"] + r["generated"] * r["step"]
+            step = (f"{1e6 * r['resq_step']:.2f} µs", f"{1e6 * r['step']:.1f} µs",
+                    f"{r['step'] / r['resq_step']:.0f}×", f"{ours:.3f} s ({r['generated']} steps)",
+                    f"{theirs:.3f} s", f"{theirs / ours:.1f}×")
         print(f"| {name} | {acc(*r['resq_accuracy'])} | {acc(*r['accuracy'])} "
               f"| {r['resq_fit']:.3f} s | {r['fit']:.3f} s | {r['fit'] / r['resq_fit']:.1f}× "
-              f"| {step[0]} | {step[1]} | {step[2]} |")
+              f"| {' | '.join(step)} |")
 
 
 if __name__ == "__main__":
