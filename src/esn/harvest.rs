@@ -74,6 +74,12 @@ impl Esn {
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn fit(&mut self, sequences: &[Sequence<'_>]) -> Result<()> {
+        self.fit_on(sequences, true)
+    }
+
+    /// [`fit`](Self::fit), summing the consumer's share on a second thread or (as when no
+    /// thread can be started) on this one.
+    pub(super) fn fit_on(&mut self, sequences: &[Sequence<'_>], second_thread: bool) -> Result<()> {
         let washout = self.config.washout;
         let mut kept = 0usize;
         for sequence in sequences {
@@ -97,41 +103,83 @@ impl Esn {
         let lanes = if learner.is_online() { 1 } else { LANES };
         let head_rows = self.head_rows();
         let (head, consumer) = learner.sides(head_rows);
-        self.pipeline(sequences, lanes, head, consumer)?;
+        self.pipeline(sequences, lanes, head, consumer, second_thread)?;
         self.readout = learner.readout()?;
         Ok(())
     }
 
     /// Harvests every sequence (`lanes` side by side) on this thread, summing each block
     /// into `head` at once, and hands the blocks through a short queue to `consumer` on a
-    /// thread of its own. Returns the error of the first block (in summation order) that
-    /// either side rejects.
+    /// thread of its own (on this thread, a block at a time, if no thread can be
+    /// started). Returns the error of the first block (in summation order) that either
+    /// side rejects.
     fn pipeline(
         &self,
         sequences: &[Sequence<'_>],
         lanes: usize,
         head: Option<GramPart<'_>>,
-        mut consumer: Consumer<'_>,
+        consumer: Consumer<'_>,
+        second_thread: bool,
     ) -> Result<()> {
         let features = self.config.features();
-        let (to_consumer, from_producer) = mpsc::sync_channel::<(usize, Block<'_>)>(QUEUE);
-        let (recycle, recycled) = mpsc::channel::<Vec<f64>>();
+        let absorb = |consumer: &mut Consumer<'_>, ordinal: usize, block: &Block<'_>| {
+            consumer
+                .absorb(&block.features, block.targets)
+                .map_err(|e| Box::new((ordinal, block.locate(e, features))))
+        };
+        // The consumer waits here until its thread takes it (or this thread does).
+        let slot = std::sync::Mutex::new(Some(consumer));
+        let take = || slot.lock().ok().and_then(|mut c| c.take());
         let (produced, consumed) = std::thread::scope(|scope| {
-            let consuming = scope.spawn(move || {
-                for (ordinal, block) in from_producer {
-                    consumer
-                        .absorb(&block.features, block.targets)
-                        .map_err(|e| Box::new((ordinal, block.locate(e, features))))?;
-                    // The producer may be gone (it failed): then nothing reuses it.
-                    let _ = recycle.send(block.features);
-                }
-                Ok::<(), Failure>(())
+            let (to_consumer, from_producer) = mpsc::sync_channel::<(usize, Block<'_>)>(QUEUE);
+            let (recycle, recycled) = mpsc::channel::<Vec<f64>>();
+            let consuming = second_thread.then(|| {
+                std::thread::Builder::new()
+                    .name("resq-fit-sums".into())
+                    .spawn_scoped(scope, move || {
+                        let mut consumer = take().expect("the consumer waits for its thread");
+                        for (ordinal, block) in from_producer {
+                            absorb(&mut consumer, ordinal, &block)?;
+                            // The producer may be gone (it failed): nothing reuses it then.
+                            let _ = recycle.send(block.features);
+                        }
+                        Ok::<(), Failure>(())
+                    })
             });
-            let produced = self.produce(sequences, lanes, head, to_consumer, recycled);
-            let consumed = consuming
-                .join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-            (produced, consumed)
+            match consuming.and_then(|spawned| spawned.ok()) {
+                Some(thread) => {
+                    let send = |ordinal, block| to_consumer.send((ordinal, block)).is_ok();
+                    let produced =
+                        self.produce(sequences, lanes, head, send, || recycled.try_recv().ok());
+                    drop(to_consumer);
+                    let consumed = thread
+                        .join()
+                        .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+                    (produced, consumed)
+                }
+                None => {
+                    let mut consumer = take().expect("no thread took the consumer");
+                    let mut failed = None;
+                    let spare = std::cell::Cell::new(None);
+                    let produced = self.produce(
+                        sequences,
+                        lanes,
+                        head,
+                        |ordinal, block: Block<'_>| match absorb(&mut consumer, ordinal, &block) {
+                            Ok(()) => {
+                                spare.set(Some(block.features));
+                                true
+                            }
+                            Err(failure) => {
+                                failed = Some(failure);
+                                false
+                            }
+                        },
+                        || spare.take(),
+                    );
+                    (produced, failed.map_or(Ok(()), Err))
+                }
+            }
         });
         match (produced, consumed) {
             (Err(a), Err(b)) => Err(if a.0 <= b.0 { a.1 } else { b.1 }),
@@ -141,14 +189,16 @@ impl Esn {
     }
 
     /// The producing side of [`pipeline`](Self::pipeline): blocks numbered in summation
-    /// order (rounds, then lanes). Stops early, without error, if the consumer stopped.
+    /// order (rounds, then lanes), each given to `send` after `head` has summed it.
+    /// Stops early, without error, when `send` returns false (the consumer stopped: its
+    /// error is the one to report). Feature buffers come from `spare` when it has one.
     fn produce<'s>(
         &self,
         sequences: &[Sequence<'s>],
         lanes_wanted: usize,
         mut head: Option<GramPart<'_>>,
-        to_consumer: mpsc::SyncSender<(usize, Block<'s>)>,
-        recycled: mpsc::Receiver<Vec<f64>>,
+        mut send: impl FnMut(usize, Block<'s>) -> bool,
+        mut spare: impl FnMut() -> Option<Vec<f64>>,
     ) -> std::result::Result<(), Failure> {
         let (features, washout) = (self.config.features(), self.config.washout);
         let mut waiting = sequences
@@ -168,10 +218,8 @@ impl Esn {
             if lanes.is_empty() {
                 return Ok(());
             }
-            let mut buffers: Vec<Vec<f64>> = lanes
-                .iter()
-                .map(|_| recycled.try_recv().unwrap_or_default())
-                .collect();
+            let mut buffers: Vec<Vec<f64>> =
+                lanes.iter().map(|_| spare().unwrap_or_default()).collect();
             let harvested: Vec<(usize, &'s [f64])> = match lanes.as_mut_slice() {
                 [lane] => vec![lane.next_block(self, &mut buffers[0])],
                 lanes => lanes
@@ -190,8 +238,8 @@ impl Esn {
                     head.push(&block.features, block.targets)
                         .map_err(|e| Box::new((ordinal, block.locate(e, features))))?;
                 }
-                if to_consumer.send((ordinal, block)).is_err() {
-                    return Ok(()); // the consumer failed: its error is the one to report
+                if !send(ordinal, block) {
+                    return Ok(());
                 }
                 ordinal += 1;
             }

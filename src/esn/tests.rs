@@ -144,36 +144,45 @@ fn fit_equals_a_dense_ridge_solve_on_hand_harvested_features() {
 
 #[test]
 fn a_diverging_harvest_names_the_step_and_keeps_the_readout() {
-    let config = EsnConfig {
-        reservoir: ReservoirConfig {
-            activation: crate::Activation::Identity,
-            spectral_radius: 3.0,
-            ..small_config().reservoir
-        },
-        feedback_scaling: None,
-        ..small_config()
-    };
-    let mut esn = config.build(&mut seeded_rng(2)).unwrap();
-    let (u, y) = (signal(600, 2, 0), signal(600, 1, 3));
-    let before = esn.readout().clone();
-    // The first kept step whose state is no longer finite, stepping by hand.
-    let reservoir = esn.reservoir();
-    let mut x = reservoir.zero_state();
-    let first_bad = (0..600)
-        .find(|&t| {
-            reservoir.step_unchecked(&mut x, &u[2 * t..2 * t + 2]);
-            t >= 3 && x.as_slice().iter().any(|v| !v.is_finite())
-        })
-        .expect("a linear reservoir with radius 3 overflows");
-    let y2: Vec<f64> = y.iter().flat_map(|&v| [v, -v]).collect();
-    match esn.fit(&[Sequence::new(&u, &y2)]) {
-        Err(Error::NotFinite { what, index }) => {
-            assert!(what.contains("diverged"), "{what}");
-            assert_eq!(index, first_bad);
+    // 12 units: the second thread sees the divergence; 200: the harvesting thread's share
+    // of the Gram matrix sees it first.
+    for units in [12, 200] {
+        let config = EsnConfig {
+            reservoir: ReservoirConfig {
+                units,
+                density: if units > 100 { 0.05 } else { 0.5 },
+                activation: crate::Activation::Identity,
+                spectral_radius: 3.0,
+                ..small_config().reservoir
+            },
+            feedback_scaling: None,
+            ..small_config()
+        };
+        let mut esn = config.build(&mut seeded_rng(2)).unwrap();
+        assert_eq!(esn.head_rows() > 0, units == 200);
+        let (u, y) = (signal(600, 2, 0), signal(600, 1, 3));
+        let before = esn.readout().clone();
+        // The first kept step whose state is no longer finite, stepping by hand.
+        let reservoir = esn.reservoir();
+        let mut x = reservoir.zero_state();
+        let first_bad = (0..600)
+            .find(|&t| {
+                reservoir.step_unchecked(&mut x, &u[2 * t..2 * t + 2]);
+                t >= 3 && x.as_slice().iter().any(|v| !v.is_finite())
+            })
+            .expect("a linear reservoir with radius 3 overflows");
+        let y2: Vec<f64> = y.iter().flat_map(|&v| [v, -v]).collect();
+        for second_thread in [true, false] {
+            match esn.fit_on(&[Sequence::new(&u, &y2)], second_thread) {
+                Err(Error::NotFinite { what, index }) => {
+                    assert!(what.contains("diverged"), "{what}");
+                    assert_eq!(index, first_bad, "{units} units");
+                }
+                other => panic!("expected NotFinite, got {other:?}"),
+            }
         }
-        other => panic!("expected NotFinite, got {other:?}"),
+        assert_eq!(esn.readout(), &before);
     }
-    assert_eq!(esn.readout(), &before);
 }
 
 #[test]
@@ -283,6 +292,10 @@ fn a_fit_whose_gram_is_split_between_threads_equals_the_hand_harvest() {
     };
     let got = fit_with(1);
     assert_eq!(got.diagnostics().samples, 690 + 80 + 290);
+    // Without a second thread (as when none can be started) the same bits.
+    let mut alone = esn.clone();
+    alone.fit_on(&sequences, false).unwrap();
+    assert_eq!(alone.readout(), &got);
     for (g, e) in got
         .weights()
         .iter()
