@@ -40,9 +40,10 @@ impl Esn {
     /// takes comes from a cost model of a step against a Gram row, so that both threads
     /// finish together. Up to 8 sequences are harvested side by side (on rayon's pool),
     /// one block each per round, and each round's blocks are summed in lane order (a
-    /// finished sequence's lane goes to the next sequence). Block boundaries, lanes and
-    /// the split of the Gram matrix are fixed by the sizes alone, so the readout has the
-    /// same bits whatever the thread count or the machine. An online learner
+    /// finished sequence leaves its lane, the lanes after it move up, and the next
+    /// sequence joins at the end). Block boundaries, lanes and the split of the Gram
+    /// matrix are fixed by the sizes alone, so the readout has the same bits whatever the
+    /// thread count. An online learner
     /// ([`EsnLearner::Rls`](super::EsnLearner::Rls) / [`Lms`](super::EsnLearner::Lms))
     /// starts afresh, on the second thread, with one lane: it is fed the kept rows one by
     /// one, in sequence order and then time order.
@@ -54,7 +55,8 @@ impl Esn {
     /// # Errors
     /// Before anything changes: [`Error::DimensionMismatch`] / [`Error::NotFinite`] for a
     /// sequence's shapes or values (what = `"inputs"` / `"targets"`),
-    /// [`Error::NotEnoughSamples`] if no step is left after the washouts. Then
+    /// [`Error::NotEnoughSamples`] if no step is left after the washouts,
+    /// [`Error::TooLarge`] if the sums cannot be allocated. Then
     /// [`Error::NotFinite`] (what names the harvested states, index = the step of its
     /// sequence) if the reservoir diverged (a linear reservoir can), and the learner's
     /// errors (ridge: [`Error::Singular`], [`Error::NotFinite`] for overflowing sums;
@@ -127,6 +129,9 @@ impl Esn {
                 .absorb(&block.features, block.targets)
                 .map_err(|e| Box::new((ordinal, block.locate(e, features))))
         };
+        // A consumer whose parts run on rayon's pool needs this thread, if it is one of
+        // the pool's, to help the pool while the queue is full.
+        let cooperative = consumer.uses_rayon();
         // The consumer waits here until its thread takes it (or this thread does).
         let slot = std::sync::Mutex::new(Some(consumer));
         let take = || slot.lock().ok().and_then(|mut c| c.take());
@@ -148,7 +153,8 @@ impl Esn {
             });
             match consuming.and_then(|spawned| spawned.ok()) {
                 Some(thread) => {
-                    let send = |ordinal, block| to_consumer.send((ordinal, block)).is_ok();
+                    let send =
+                        |ordinal, block| send_to(&to_consumer, (ordinal, block), cooperative);
                     let produced =
                         self.produce(sequences, lanes, head, send, || recycled.try_recv().ok());
                     drop(to_consumer);
@@ -249,8 +255,9 @@ impl Esn {
     /// Gram rows the harvesting thread sums itself: the share f of the Gram work that
     /// balances the two threads, harvest + f · Gram = (1 − f) · Gram, from a cost model
     /// of one kept step (≈ 0.16 ns per non-zero of W and W_in, 1.7 ns per unit, 3 ns
-    /// more per unit with training noise) and of its Gram row (≈ 0.02 ns · F²). Sizes
-    /// alone decide it, so the fit's bits never depend on the machine or the threads.
+    /// more per unit with training noise) and of its share of the Gram matrix (F²/2
+    /// multiply-adds, ≈ 0.02 ns · F²). Sizes alone decide it, so the split never depends
+    /// on the machine's speed or the threads.
     pub(super) fn head_rows(&self) -> usize {
         let reservoir = &self.reservoir;
         let n = reservoir.units() as f64;
@@ -343,13 +350,35 @@ impl<'s> Harvester<'s> {
     }
 }
 
+/// Queues `item` for the consumer; false if the consumer has stopped. `cooperative`:
+/// while the queue is full, run rayon's pending jobs (the consumer's parts may be among
+/// them, and every pool thread may be a producer waiting here) instead of blocking.
+fn send_to<T>(queue: &mpsc::SyncSender<T>, mut item: T, cooperative: bool) -> bool {
+    if !cooperative {
+        return queue.send(item).is_ok();
+    }
+    loop {
+        match queue.try_send(item) {
+            Ok(()) => return true,
+            Err(mpsc::TrySendError::Disconnected(_)) => return false,
+            Err(mpsc::TrySendError::Full(back)) => {
+                item = back;
+                if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                    std::thread::yield_now();
+                }
+            }
+        }
+    }
+}
+
 impl Block<'_> {
     /// `error` of this block, a non-finite state turned into the step where the
     /// reservoir diverged.
     fn locate(&self, error: Error, features: usize) -> Error {
         match error {
+            // "xs": an online learner's check of the block.
             Error::NotFinite {
-                what: "states",
+                what: "states" | "xs",
                 index,
             } => Error::NotFinite {
                 what: "harvested states (the reservoir diverged; index = the step of its sequence)",

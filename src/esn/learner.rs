@@ -158,6 +158,11 @@ impl Accumulator {
 }
 
 impl Consumer<'_> {
+    /// Whether absorbing a block runs jobs on rayon's pool (several Gram parts).
+    pub(super) fn uses_rayon(&self) -> bool {
+        matches!(self, Consumer::Sums(part) if part.parts() > 1)
+    }
+
     /// Absorbs a block of rows (row-major) and their targets, in order.
     pub(super) fn absorb(&mut self, rows: &[f64], targets: &[f64]) -> Result<()> {
         match self {

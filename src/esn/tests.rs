@@ -193,8 +193,7 @@ fn harvest_is_bit_identical_whatever_the_thread_count() {
         ..small_config()
     };
     let esn = config.build(&mut seeded_rng(1)).unwrap();
-    // Seven short episodes and one of 600 steps (three blocks), each block's sums split
-    // into two parts.
+    // Seven short episodes and one of 600 steps (five blocks).
     let data: Vec<(Vec<f64>, Vec<f64>)> = (0..8)
         .map(|i| {
             let len = if i == 7 { 600 } else { 30 + 3 * i };
@@ -228,8 +227,8 @@ fn harvest_is_bit_identical_whatever_the_thread_count() {
         ..config.clone()
     };
     assert_ne!(one, fit_with(2, &other));
-    // The part count, not the thread count, decides the rounding: three parts (run on
-    // rayon's pool) give their own bits at any thread count, and agree closely.
+    // The part count decides the rounding: three parts give their own bits (the pool
+    // varied here is the lanes'; the parts run on the global pool), and agree closely.
     let three = EsnConfig {
         sum_parts: 3,
         ..config.clone()
@@ -240,6 +239,35 @@ fn harvest_is_bit_identical_whatever_the_thread_count() {
         let (a, b) = (f64::from_bits(*a), f64::from_bits(*b));
         assert!((a - b).abs() <= 1e-6 * b.abs().max(1.0), "{a} vs {b}");
     }
+}
+
+/// Fits whose Gram parts run on rayon's global pool, started from every thread of that
+/// pool at once: the producers help the pool while their queues are full instead of
+/// blocking it (this hung before), and every fit equals one run alone.
+#[test]
+fn parallel_fits_with_pooled_parts_finish_and_agree() {
+    use rayon::prelude::*;
+    let config = EsnConfig {
+        sum_parts: 3,
+        ..small_config()
+    };
+    let esn = config.build(&mut seeded_rng(5)).unwrap();
+    let (u, y) = (signal(2_000, 2, 1), signal(2_000, 2, 2));
+    let alone = {
+        let mut e = esn.clone();
+        e.fit(&[Sequence::new(&u, &y)]).unwrap();
+        e.readout().clone()
+    };
+    let threads = rayon::current_num_threads();
+    let readouts: Vec<crate::Readout> = (0..2 * threads)
+        .into_par_iter()
+        .map(|_| {
+            let mut e = esn.clone();
+            e.fit(&[Sequence::new(&u, &y)]).unwrap();
+            e.readout().clone()
+        })
+        .collect();
+    assert!(readouts.iter().all(|r| r == &alone));
 }
 
 /// A network large enough that the harvesting thread sums part of each block's Gram

@@ -154,6 +154,11 @@ impl RowStream {
 }
 
 impl GramPart<'_> {
+    /// Slabs this party sums (more than one run on rayon's pool).
+    pub(crate) fn parts(&self) -> usize {
+        self.slabs.len()
+    }
+
     /// Adds a block of rows (`xs` row-major k × n, `ys` k × n_o, targets already checked
     /// finite) to this party's sums.
     ///
@@ -383,7 +388,14 @@ mod tests {
             (7, 2, 37),
         ] {
             let mut stream = RowStream::new(n, n_o, parts).unwrap();
-            push_split(&mut stream, head_rows, &xs, &ys, block).unwrap();
+            // The repeated split runs its parts on one thread: the same bits.
+            let repeated = previous.is_some() && head_rows == 12;
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(if repeated { 1 } else { 3 })
+                .build()
+                .unwrap();
+            pool.install(|| push_split(&mut stream, head_rows, &xs, &ys, block))
+                .unwrap();
             assert_eq!(stream.rows(), k);
             let readout = stream.solve(&ridge).unwrap();
             assert_eq!(readout.diagnostics().samples, k);
