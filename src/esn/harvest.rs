@@ -255,7 +255,7 @@ impl Esn {
     /// Gram rows the harvesting thread sums itself: the share f of the Gram work that
     /// balances the two threads, harvest + f · Gram = (1 − f) · Gram, from a cost model
     /// of one kept step (≈ 0.16 ns per non-zero of W and W_in, 1.7 ns per unit, 3 ns
-    /// more per unit with training noise) and of its share of the Gram matrix (F²/2
+    /// more per unit with training noise: its draw measured 2.8 ns) and of its share of the Gram matrix (F²/2
     /// multiply-adds, ≈ 0.02 ns · F²). Sizes alone decide it, so the split never depends
     /// on the machine's speed or the threads.
     pub(super) fn head_rows(&self) -> usize {

@@ -104,8 +104,10 @@ impl Sums<'_> {
         }
         // A failed Cholesky leaves `a` overwritten: the system is rebuilt from the sums,
         // or from a packed copy of its lower triangle (half the memory of a new matrix).
+        let factors = !matches!(ridge.solver, Solver::PseudoInverse { .. });
         let copy: Vec<f64> = match read {
             Some(_) => Vec::new(),
+            None if !factors => Vec::new(), // the pseudo-inverse leaves `a` as it is
             None => (0..size)
                 .flat_map(|j| (j..size).map(move |i| (i, j)))
                 .map(|(i, j)| a[(i, j)])
