@@ -4,7 +4,8 @@
 //! * Lorenz closed-loop generation (dt = 0.02, λ_max = 0.906): the valid prediction time
 //!   (normalized error ≤ 0.4) in Lyapunov times, mean over test starts.
 //!
-//! Writes `--out DIR/summary.json` (default `target/forecast`) and two plots
+//! Times (fits, Lorenz warm-ups and generation) are medians of `--repeats` runs, which
+//! must give the same bits. Writes `--out DIR/summary.json` (default `target/forecast`) and two plots
 //! (`narma10.svg`, `lorenz.svg`); `--export DIR` also writes the data and settings for
 //! `scripts/reservoirpy_compare.py`.
 //!
@@ -14,6 +15,8 @@
 
 #[path = "support/plot.rs"]
 mod plot;
+#[path = "support/timing.rs"]
+mod timing;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -49,6 +52,9 @@ struct Cli {
     /// Lorenz ridge λ
     #[arg(long, default_value_t = 1e-7)]
     lorenz_lambda: f64,
+    /// Timing runs (each fit, and the Lorenz warm-ups + generation): times are their medians
+    #[arg(long, default_value_t = 5)]
+    repeats: usize,
 }
 
 /// Sizes of the two experiments (steps).
@@ -138,12 +144,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &mut resq::seeded_rng(cli.seed),
     )?;
     let mut esn = narma_config(&cli).build(&mut resq::seeded_rng(100 + cli.seed))?;
-    let t0 = Instant::now();
-    esn.fit(&[Sequence::new(
-        &task.inputs[..NARMA_TRAIN],
-        &task.targets[..NARMA_TRAIN],
-    )])?;
-    let narma_fit = t0.elapsed().as_secs_f64();
+    let narma_train = Sequence::new(&task.inputs[..NARMA_TRAIN], &task.targets[..NARMA_TRAIN]);
+    let narma_fit = timing::fit_seconds(&mut esn, narma_train, cli.repeats)?;
     let mut state = esn.warm_up(&task.inputs[..NARMA_TRAIN], None)?;
     let predicted = esn.predict(&mut state, &task.inputs[NARMA_TRAIN..])?;
     let narma_nrmse = nrmse(&predicted, &task.targets[NARMA_TRAIN..])?;
@@ -163,40 +165,44 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // Lorenz: s(t) → s(t+1) (3-D), then closed loop from several starts.
     let s = lorenz_series(&cli)?;
     let mut esn = lorenz_config(&cli).build(&mut resq::seeded_rng(200 + cli.seed))?;
-    let t0 = Instant::now();
-    esn.fit(&[Sequence::new(
-        &s[..3 * LORENZ_TRAIN],
-        &s[3..3 * (LORENZ_TRAIN + 1)],
-    )])?;
-    let lorenz_fit = t0.elapsed().as_secs_f64();
-    let mut valid_times = Vec::new();
-    let mut generate_seconds = 0.0;
-    let mut first_run = None;
-    for k in 0..cli.starts {
-        let a = LORENZ_TRAIN + k * (LORENZ_WARMUP + LORENZ_HORIZON);
-        let b = a + LORENZ_WARMUP;
-        let mut state = esn.warm_up(&s[3 * a..3 * b], Some(&s[3 * (a + 1)..3 * (b + 1)]))?;
-        let t0 = Instant::now();
-        let generated = esn.generate(&mut state, LORENZ_HORIZON)?;
-        generate_seconds += t0.elapsed().as_secs_f64();
-        let truth = &s[3 * (b + 1)..3 * (b + 1 + LORENZ_HORIZON)];
-        let steps = valid_prediction_steps(&generated, truth, 3, VALID_TIME_THRESHOLD)?;
-        valid_times.push(lyapunov_times(steps, LORENZ_DT, LORENZ_LYAPUNOV_EXPONENT));
-        if k == 0 {
-            first_run = Some((truth.to_vec(), generated));
+    let lorenz_train = Sequence::new(&s[..3 * LORENZ_TRAIN], &s[3..3 * (LORENZ_TRAIN + 1)]);
+    let lorenz_fit = timing::fit_seconds(&mut esn, lorenz_train, cli.repeats)?;
+    let (runs, [warmup_seconds, generate_seconds]) = timing::repeated(cli.repeats, || {
+        let (mut runs, mut warmup_seconds, mut generate_seconds) = (Vec::new(), 0.0, 0.0);
+        for k in 0..cli.starts {
+            let a = LORENZ_TRAIN + k * (LORENZ_WARMUP + LORENZ_HORIZON);
+            let b = a + LORENZ_WARMUP;
+            let t0 = Instant::now();
+            let mut state = esn.warm_up(&s[3 * a..3 * b], Some(&s[3 * (a + 1)..3 * (b + 1)]))?;
+            warmup_seconds += t0.elapsed().as_secs_f64();
+            let t0 = Instant::now();
+            let generated = esn.generate(&mut state, LORENZ_HORIZON)?;
+            generate_seconds += t0.elapsed().as_secs_f64();
+            let truth = s[3 * (b + 1)..3 * (b + 1 + LORENZ_HORIZON)].to_vec();
+            runs.push((truth, generated));
         }
-    }
+        Ok((runs, [warmup_seconds, generate_seconds]))
+    })?;
+    let valid_times = runs
+        .iter()
+        .map(|(truth, generated)| {
+            let steps = valid_prediction_steps(generated, truth, 3, VALID_TIME_THRESHOLD)?;
+            Ok(lyapunov_times(steps, LORENZ_DT, LORENZ_LYAPUNOV_EXPONENT))
+        })
+        .collect::<resq::Result<Vec<f64>>>()?;
+    let first_run = runs.first();
     let mean = valid_times.iter().sum::<f64>() / valid_times.len() as f64;
     let std = (valid_times.iter().map(|v| (v - mean).powi(2)).sum::<f64>()
         / valid_times.len() as f64)
         .sqrt();
-    let per_step = generate_seconds / (cli.starts * LORENZ_HORIZON) as f64;
+    let per_step = generate_seconds / (cli.starts * LORENZ_HORIZON).max(1) as f64;
+    let warmup_per_step = warmup_seconds / (cli.starts * LORENZ_WARMUP).max(1) as f64;
     println!(
         "Lorenz: valid time {mean:.2} ± {std:.2} Lyapunov times over {} starts (fit {lorenz_fit:.3} s, {:.2} µs per generated step)",
         cli.starts,
         1e6 * per_step
     );
-    if let Some((truth, generated)) = &first_run {
+    if let Some((truth, generated)) = first_run {
         let x = |v: &[f64]| {
             v.iter()
                 .step_by(3)
@@ -224,11 +230,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let summary = serde_json::json!({
         "units": cli.units,
+        "timing_repeats": cli.repeats.max(1),
         "narma10": { "nrmse": narma_nrmse, "train_steps": NARMA_TRAIN, "test_steps": NARMA_TEST, "fit_seconds": narma_fit },
         "lorenz": {
             "valid_lyapunov_times": { "mean": mean, "std": std, "per_start": valid_times },
             "threshold": VALID_TIME_THRESHOLD, "dt": LORENZ_DT, "lyapunov_exponent": LORENZ_LYAPUNOV_EXPONENT,
             "train_steps": LORENZ_TRAIN, "fit_seconds": lorenz_fit, "generate_seconds_per_step": per_step,
+            "warmup_seconds_per_step": warmup_per_step,
             "radius": cli.lorenz_radius, "input_scale": cli.lorenz_input_scale, "lambda": cli.lorenz_lambda,
         },
     });

@@ -6,7 +6,8 @@
 //! `--starts` test points warm up on the preceding `--warmup` true values and run closed
 //! loop for 84 steps; NRMSE84 is the RMSE of the 84th value over the starts divided by
 //! the series' standard deviation. Reports mean ± std over seeds, the fit time and the
-//! time per generated step, into `--out DIR/summary.json` with a plot
+//! times per warm-up and per generated step (each the median of `--repeats` runs, which
+//! must give the same bits, then the mean over seeds), into `--out DIR/summary.json` with a plot
 //! (`DIR/mackey_glass.svg`, target vs generated). `--export DIR` also writes the data
 //! and the hyperparameters for `scripts/reservoirpy_compare.py`.
 //!
@@ -19,6 +20,8 @@
 
 #[path = "support/plot.rs"]
 mod plot;
+#[path = "support/timing.rs"]
+mod timing;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -84,12 +87,16 @@ struct Cli {
     /// Output feedback scaling (absent: no feedback)
     #[arg(long)]
     feedback: Option<f64>,
+    /// Timing runs per seed (fit, and warm-ups + generation): times are their medians
+    #[arg(long, default_value_t = 5)]
+    repeats: usize,
 }
 
-/// NRMSE84 and timings of one seed.
+/// NRMSE84 and timings (medians of `--repeats` runs) of one seed.
 struct SeedResult {
     nrmse: f64,
     fit_seconds: f64,
+    warmup_seconds_per_step: f64,
     generate_seconds_per_step: f64,
     /// Which solver the readout fit ended up using.
     solver: String,
@@ -130,41 +137,45 @@ fn series(cli: &Cli, seed: u64) -> resq::Result<Vec<f64>> {
     mackey_glass(&params, len, &mut resq::seeded_rng(1000 + seed))
 }
 
-fn run_seed(cli: &Cli, seed: u64) -> resq::Result<SeedResult> {
+fn run_seed(cli: &Cli, seed: u64) -> Result<SeedResult, Box<dyn std::error::Error>> {
     let s = series(cli, seed)?;
     let shifted: Vec<f64> = s.iter().map(|v| v - cli.shift).collect();
     let mut esn = config(cli).build(&mut resq::seeded_rng(seed))?;
-    let start = Instant::now();
-    esn.fit(&[Sequence::new(
-        &shifted[..cli.train],
-        &shifted[1..=cli.train],
-    )])?;
-    let fit_seconds = start.elapsed().as_secs_f64();
+    let train = Sequence::new(&shifted[..cli.train], &shifted[1..=cli.train]);
+    let fit_seconds = timing::fit_seconds(&mut esn, train, cli.repeats)?;
     let solver = format!("{:?}", esn.readout().diagnostics().solver_used);
-    let (mut predicted, mut actual) = (Vec::new(), Vec::new());
-    let mut generate_seconds = 0.0;
-    let mut plot = None;
-    for k in 0..cli.starts {
-        // Warm up on s(a..b), teacher s(a+1..=b); generated values are s(b+1), ….
-        let a = cli.train + 1 + k * (cli.warmup + cli.horizon) - 1;
-        let b = a + cli.warmup;
-        let mut state = esn.warm_up(&shifted[a..b], Some(&shifted[a + 1..=b]))?;
-        let t0 = Instant::now();
-        let generated = esn.generate(&mut state, cli.horizon)?;
-        generate_seconds += t0.elapsed().as_secs_f64();
-        let truth = &shifted[b + 1..=b + cli.horizon];
-        if k == 0 {
-            plot = Some((truth.to_vec(), generated.clone()));
-        }
-        predicted.extend(generated);
-        actual.extend_from_slice(truth);
-    }
+    let ((predicted, actual), [warmup_seconds, generate_seconds]) =
+        timing::repeated(cli.repeats, || {
+            let (mut predicted, mut actual) = (Vec::new(), Vec::new());
+            let (mut warmup_seconds, mut generate_seconds) = (0.0, 0.0);
+            for k in 0..cli.starts {
+                // Warm up on s(a..b), teacher s(a+1..=b); generated values are s(b+1), ….
+                let a = cli.train + 1 + k * (cli.warmup + cli.horizon) - 1;
+                let b = a + cli.warmup;
+                let t0 = Instant::now();
+                let mut state = esn.warm_up(&shifted[a..b], Some(&shifted[a + 1..=b]))?;
+                warmup_seconds += t0.elapsed().as_secs_f64();
+                let t0 = Instant::now();
+                let generated = esn.generate(&mut state, cli.horizon)?;
+                generate_seconds += t0.elapsed().as_secs_f64();
+                predicted.extend(generated);
+                actual.extend_from_slice(&shifted[b + 1..=b + cli.horizon]);
+            }
+            Ok(((predicted, actual), [warmup_seconds, generate_seconds]))
+        })?;
+    let plot = (cli.starts > 0).then(|| {
+        (
+            actual[..cli.horizon].to_vec(),
+            predicted[..cli.horizon].to_vec(),
+        )
+    });
     let sigma = Normalization::Std.scale(&s)?;
     let nrmse = nrmse_at_horizon(&predicted, &actual, cli.horizon, cli.horizon, sigma)?;
     Ok(SeedResult {
         nrmse,
         fit_seconds,
-        generate_seconds_per_step: generate_seconds / (cli.starts * cli.horizon) as f64,
+        warmup_seconds_per_step: warmup_seconds / (cli.starts * cli.warmup).max(1) as f64,
+        generate_seconds_per_step: generate_seconds / (cli.starts * cli.horizon).max(1) as f64,
         solver,
         plot,
     })
@@ -193,14 +204,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let nrmse: Vec<f64> = results.iter().map(|r| r.nrmse).collect();
     let (mean, std) = mean_std(&nrmse);
-    let fit = mean_std(&results.iter().map(|r| r.fit_seconds).collect::<Vec<_>>()).0;
-    let per_step = mean_std(
-        &results
-            .iter()
-            .map(|r| r.generate_seconds_per_step)
-            .collect::<Vec<_>>(),
-    )
-    .0;
+    let mean_of =
+        |f: fn(&SeedResult) -> f64| mean_std(&results.iter().map(f).collect::<Vec<_>>()).0;
+    let fit = mean_of(|r| r.fit_seconds);
+    let per_step = mean_of(|r| r.generate_seconds_per_step);
+    let warmup_per_step = mean_of(|r| r.warmup_seconds_per_step);
     println!(
         "NRMSE{} over {} seeds × {} starts: {mean:.3e} ± {std:.1e} (Jaeger 2001: 2.8e-4)",
         cli.horizon, cli.seeds, cli.starts
@@ -216,6 +224,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "fit_seconds": fit,
         "solver_used": results.iter().map(|r| r.solver.clone()).collect::<Vec<_>>(),
         "generate_seconds_per_step": per_step,
+        "warmup_seconds_per_step": warmup_per_step,
+        "timing_repeats": cli.repeats.max(1),
         "hyperparameters": {
             "spectral_radius": cli.spectral_radius, "leak_rate": cli.leak_rate, "density": cli.density,
             "input_scale": cli.input_scale, "bias_scale": cli.bias_scale, "shift": cli.shift,

@@ -22,10 +22,15 @@ its bias as resq does. Training noise and output feedback are not compared.
 
 Times: "fit" is harvest + ridge solve on the training sequence, after the model is
 built (resq: `EsnConfig::build`; ReservoirPy: `Model.initialize`, which draws the
-weights and scales W, so that its `Model.fit` does not also time that); "per step" is
-one closed-loop generation step (output fed back as the next input); "fit + generation"
-is the fit plus every generated step of the experiment (starts × horizon). All wall
-clock on this machine, ReservoirPy through its public `Model.fit` / `Model.step`.
+weights and scales W, so that its `Model.fit` does not also time that), from the zero
+state (ReservoirPy: `Model.reset` first, untimed); "per step" is one closed-loop
+generation step (output fed back as the next input); "fit + generation" is the fit plus
+every generated step of the experiment (starts × horizon); "fit + warm-ups + generation"
+adds the teacher-forced warm-up before each start (starts × warm-up steps), the whole
+experiment after the model is built. Every time is the median of `timing_repeats` runs
+(the examples' `--repeats`, 5 by default; this script uses the count they exported), and
+each library must give the same result in every run. All wall clock on this machine,
+ReservoirPy through its public `Model.fit` / `Model.run` / `Model.step`.
 """
 
 import json
@@ -39,7 +44,7 @@ from reservoirpy.nodes import Input, Reservoir, Ridge
 
 
 def esn(units, sr, density, input_scale, bias_scale, leak, lam, seed):
-    """A ReservoirPy ESN with input-to-readout connections: [u, x] -> Ridge."""
+    """A ReservoirPy ESN with input-to-readout connections, [u, x] -> Ridge, and its Ridge."""
     rng = np.random.default_rng(seed)
     reservoir = Reservoir(
         units,
@@ -56,20 +61,63 @@ def esn(units, sr, density, input_scale, bias_scale, leak, lam, seed):
     readout = Ridge(ridge=lam)
     data = Input()
     model = (data >> reservoir >> readout) & (data >> readout)
-    return model
+    return model, readout
+
+
+def repeated(repeats, run):
+    """Runs `run` `repeats` times (at least once); each run returns its result and the
+    seconds of each of its timed phases. Returns the first result and each phase's median
+    seconds. Every run must return the same result (the timed work is deterministic)."""
+    first, seconds = run()
+    runs = [seconds]
+    for k in range(1, max(1, repeats)):
+        result, seconds = run()
+        if not all(np.array_equal(a, b) for a, b in zip(result, first)):
+            sys.exit(f"ReservoirPy: timing repeat {k} gave a different result than the first run")
+        runs.append(seconds)
+    return first, [float(np.median([r[p] for r in runs])) for p in range(len(runs[0]))]
+
+
+def fit_seconds(model, readout, x, y, washout, repeats):
+    """Median seconds of `Model.fit` from the zero state (the reset is not timed)."""
+    def run():
+        model.reset()
+        t0 = time.perf_counter()
+        model.fit(x, y, warmup=washout)
+        seconds = time.perf_counter() - t0
+        return (np.array(readout.Wout), np.array(readout.bias)), [seconds]
+    return repeated(repeats, run)[1][0]
 
 
 def closed_loop(model, prefix, carried, steps):
-    """Warm up on `prefix` (teacher inputs), then feed each output back as the input."""
+    """Warm up on `prefix` (teacher inputs), then feed each output back as the input.
+    Returns the outputs and the seconds of the warm-up and of the generation."""
     model.reset()
+    t0 = time.perf_counter()
     model.run(prefix)
+    warmup = time.perf_counter() - t0
     out = np.empty((steps, carried.shape[-1]))
     v = carried
     t0 = time.perf_counter()
     for k in range(steps):
         v = model.step(v)
         out[k] = v
-    return out, time.perf_counter() - t0
+    return out, warmup, time.perf_counter() - t0
+
+
+def generation(model, starts, window, repeats):
+    """Runs `closed_loop` from each start (`window(k)` gives its prefix, carried value and
+    horizon), `repeats` times. Returns the outputs per start and the median seconds of all
+    warm-ups and of all generated steps."""
+    def run():
+        outs, warmup, generate = [], 0.0, 0.0
+        for k in range(starts):
+            out, w, g = closed_loop(model, *window(k))
+            outs.append(out)
+            warmup += w
+            generate += g
+        return outs, [warmup, generate]
+    return repeated(repeats, run)
 
 
 def mackey_glass(path):
@@ -80,30 +128,33 @@ def mackey_glass(path):
         sys.exit("the comparison covers the run without feedback and noise")
     train, horizon, starts = s["train_steps"], s["horizon"], s["starts"]
     warmup, washout, shift = hp["warmup"], hp["washout"], hp["shift"]
-    nrmse, fits, per_step = [], [], []
+    repeats = s.get("timing_repeats", 1)
+    nrmse, fits, per_step, warmups = [], [], [], []
     for seed, series in enumerate(data["series"]):
         x = np.asarray(series)[:, None] - shift
-        model = esn(s["units"], hp["spectral_radius"], hp["density"], hp["input_scale"],
-                    hp["bias_scale"], hp["leak_rate"], hp["lambda"], seed)
+        model, readout = esn(s["units"], hp["spectral_radius"], hp["density"], hp["input_scale"],
+                             hp["bias_scale"], hp["leak_rate"], hp["lambda"], seed)
         model.initialize(x[:train], x[1:train + 1])
-        t0 = time.perf_counter()
-        model.fit(x[:train], x[1:train + 1], warmup=washout)
-        fits.append(time.perf_counter() - t0)
-        errors, gen_time = [], 0.0
-        for k in range(starts):
-            a = train + 1 + k * (warmup + horizon) - 1
-            b = a + warmup
-            out, dt = closed_loop(model, x[a:b], x[b], horizon)
-            gen_time += dt
-            errors.append(out[horizon - 1, 0] - x[b + horizon, 0])
+        fits.append(fit_seconds(model, readout, x[:train], x[1:train + 1], washout, repeats))
+
+        def end_of_warmup(k):
+            return train + k * (warmup + horizon) + warmup
+
+        def window(k):
+            b = end_of_warmup(k)
+            return x[b - warmup:b], x[b], horizon
+        outs, (warm_time, gen_time) = generation(model, starts, window, repeats)
+        errors = [out[horizon - 1, 0] - x[end_of_warmup(k) + horizon, 0] for k, out in enumerate(outs)]
         nrmse.append(np.sqrt(np.mean(np.square(errors))) / np.std(np.asarray(series)))
-        per_step.append(gen_time / (starts * horizon))
+        per_step.append(gen_time / max(1, starts * horizon))
+        warmups.append(warm_time / max(1, starts * warmup))
     return {
         "accuracy": (np.mean(nrmse), np.std(nrmse)),
         "resq_accuracy": (s["nrmse84"]["mean"], s["nrmse84"]["std"]),
         "fit": np.mean(fits), "resq_fit": s["fit_seconds"],
         "step": np.mean(per_step), "resq_step": s["generate_seconds_per_step"],
-        "generated": starts * horizon,
+        "warmup": np.mean(warmups), "resq_warmup": s["warmup_seconds_per_step"],
+        "generated": starts * horizon, "warmup_steps": starts * warmup,
     }
 
 
@@ -111,15 +162,14 @@ def forecast(path):
     data = json.loads(path.read_text())
     s = data["summary"]
     units = s["units"]
+    repeats = s.get("timing_repeats", 1)
     results = {}
     # NARMA-10: one-step, open loop.
     n = data["narma10"]
     u, y, train = np.asarray(n["inputs"])[:, None], np.asarray(n["targets"])[:, None], n["train"]
-    model = esn(units, 0.9, 0.05, 0.5, 0.2, 1.0, 1e-8, 100)
+    model, readout = esn(units, 0.9, 0.05, 0.5, 0.2, 1.0, 1e-8, 100)
     model.initialize(u[:train], y[:train])
-    t0 = time.perf_counter()
-    model.fit(u[:train], y[:train], warmup=100)
-    fit = time.perf_counter() - t0
+    fit = fit_seconds(model, readout, u[:train], y[:train], 100, repeats)
     model.reset()
     predicted = model.run(u)[train:]
     nrmse = np.sqrt(np.mean((predicted - y[train:]) ** 2)) / np.std(y[train:])
@@ -129,17 +179,17 @@ def forecast(path):
     lz, ls = data["lorenz"], s["lorenz"]
     x = np.asarray(lz["series"]).reshape(-1, 3)
     train, warmup, horizon, starts = lz["train"], lz["warmup"], lz["horizon"], lz["starts"]
-    model = esn(units, ls["radius"], 0.05, ls["input_scale"], 0.2, 1.0, ls["lambda"], 200)
+    model, readout = esn(units, ls["radius"], 0.05, ls["input_scale"], 0.2, 1.0, ls["lambda"], 200)
     model.initialize(x[:train], x[1:train + 1])
-    t0 = time.perf_counter()
-    model.fit(x[:train], x[1:train + 1], warmup=100)
-    fit = time.perf_counter() - t0
-    times, gen_time = [], 0.0
-    for k in range(starts):
-        a = train + k * (warmup + horizon)
-        b = a + warmup
-        out, dt = closed_loop(model, x[a:b], x[b], horizon)
-        gen_time += dt
+    fit = fit_seconds(model, readout, x[:train], x[1:train + 1], 100, repeats)
+
+    def window(k):
+        b = train + k * (warmup + horizon) + warmup
+        return x[b - warmup:b], x[b], horizon
+    outs, (warm_time, gen_time) = generation(model, starts, window, repeats)
+    times = []
+    for k, out in enumerate(outs):
+        b = train + k * (warmup + horizon) + warmup
         truth = x[b + 1:b + 1 + horizon]
         err = np.sqrt(np.sum((out - truth) ** 2, axis=1) / np.sum(np.var(truth, axis=0)))
         bad = np.nonzero(err > ls["threshold"])[0]
@@ -148,8 +198,9 @@ def forecast(path):
     vt = ls["valid_lyapunov_times"]
     results["lorenz"] = {"accuracy": (np.mean(times), np.std(times)), "resq_accuracy": (vt["mean"], vt["std"]),
                          "fit": fit, "resq_fit": ls["fit_seconds"],
-                         "step": gen_time / (starts * horizon), "resq_step": ls["generate_seconds_per_step"],
-                         "generated": starts * horizon}
+                         "step": gen_time / max(1, starts * horizon), "resq_step": ls["generate_seconds_per_step"],
+                         "warmup": warm_time / max(1, starts * warmup), "resq_warmup": ls["warmup_seconds_per_step"],
+                         "generated": starts * horizon, "warmup_steps": starts * warmup}
     return results
 
 
@@ -166,23 +217,28 @@ def main():
         rows.append(("Lorenz valid time, Lyapunov times (higher)", r["lorenz"]))
     if not rows:
         sys.exit(f"no exported data in {directory}: run the examples with --export first")
-    print("| experiment | resq | ReservoirPy | fit resq | fit ReservoirPy | fit speed-up "
-          "| step resq | step ReservoirPy | step speed-up | fit + generation resq "
-          "| fit + generation ReservoirPy | fit + generation speed-up |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| experiment | resq | ReservoirPy |")
+    print("|---|---|---|")
     for name, r in rows:
-        acc = lambda m, s: f"{m:.3g} ± {s:.2g}" if s else f"{m:.3g}"
-        step = ("—",) * 6
+        acc = lambda m, sd: f"{m:.3g} ± {sd:.2g}" if sd else f"{m:.3g}"
+        print(f"| {name} | {acc(*r['resq_accuracy'])} | {acc(*r['accuracy'])} |")
+    print()
+    print("| experiment | time of | resq | ReservoirPy | speed-up |")
+    print("|---|---|---|---|---|")
+    for name, r in rows:
+        task = name.split(" ")[0]
+        lines = [("fit", r["resq_fit"], r["fit"], "s")]
         if "step" in r:
             ours = r["resq_fit"] + r["generated"] * r["resq_step"]
             theirs = r["fit"] + r["generated"] * r["step"]
-            step = (f"{1e6 * r['resq_step']:.2f} µs", f"{1e6 * r['step']:.1f} µs",
-                    f"{r['step'] / r['resq_step']:.0f}×", f"{ours:.3f} s ({r['generated']} steps)",
-                    f"{theirs:.3f} s", f"{theirs / ours:.1f}×")
-        print(f"| {name} | {acc(*r['resq_accuracy'])} | {acc(*r['accuracy'])} "
-              f"| {r['resq_fit']:.3f} s | {r['fit']:.3f} s | {r['fit'] / r['resq_fit']:.1f}× "
-              f"| {' | '.join(step)} |")
-
+            lines += [("one generated step", r["resq_step"], r["step"], "µs"),
+                      (f"fit + generation ({r['generated']} steps)", ours, theirs, "s"),
+                      (f"fit + warm-ups ({r['warmup_steps']} steps) + generation",
+                       ours + r["warmup_steps"] * r["resq_warmup"],
+                       theirs + r["warmup_steps"] * r["warmup"], "s")]
+        for what, ours, theirs, unit in lines:
+            show = (lambda v: f"{1e6 * v:.2f} µs") if unit == "µs" else (lambda v: f"{v:.3f} s")
+            print(f"| {task} | {what} | {show(ours)} | {show(theirs)} | {theirs / ours:.1f}× |")
 
 if __name__ == "__main__":
     main()
