@@ -59,3 +59,51 @@ pub fn repeated<T: PartialEq, const P: usize>(
     });
     Ok((first, medians))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::repeated;
+
+    #[test]
+    fn medians_are_per_phase_over_the_runs() {
+        // Phase 0 gets 3, 1, 2 (median 2); phase 1 gets 10, 40, 20, 30 (median 25) with
+        // four runs.
+        let times = [[3.0, 10.0], [1.0, 40.0], [2.0, 20.0], [9.0, 30.0]];
+        let mut run = 0;
+        let (result, medians) = repeated(3, || {
+            run += 1;
+            Ok(("same", times[run - 1]))
+        })
+        .unwrap();
+        assert_eq!((result, medians, run), ("same", [2.0, 20.0], 3));
+        let mut run = 0;
+        let (_, medians) = repeated(4, || {
+            run += 1;
+            Ok(((), times[run - 1]))
+        })
+        .unwrap();
+        assert_eq!(medians, [2.5, 25.0]);
+    }
+
+    #[test]
+    fn zero_repeats_still_run_once() {
+        let mut runs = 0;
+        let (_, [seconds]) = repeated(0, || {
+            runs += 1;
+            Ok(((), [7.0]))
+        })
+        .unwrap();
+        assert_eq!((runs, seconds), (1, 7.0));
+    }
+
+    #[test]
+    fn a_run_with_another_result_is_an_error() {
+        let mut run = 0;
+        let outcome = repeated(3, || {
+            run += 1;
+            Ok((run.min(2), [0.0]))
+        });
+        let message = outcome.unwrap_err().to_string();
+        assert!(message.contains("timing repeat 1"), "{message}");
+    }
+}
