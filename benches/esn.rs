@@ -2,9 +2,18 @@
 //! and closed-loop generation per step at 400 units next to one reservoir step of the
 //! same network (same W, W_in, b, one input).
 //!
+//! `esn_fit_overlap` measures what bounds a fit on the machine at hand: 256 reservoir
+//! steps of the 400-unit network, the Gram product of 256 rows of 401 features (the
+//! lower triangle, with faer's triangular product on one thread, as `Esn::fit` sums it),
+//! and the two at once on two threads, as `Esn::fit` runs them. On two free
+//! cores the pair takes as long as the slower one; on cores that share their execution
+//! units it takes up to their sum.
+//!
 //! `cargo bench --bench esn -- --warm-up-time 1 --measurement-time 3`
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::{Accum, MatMut, MatRef, Par};
 use resq::datasets::{MackeyGlass, mackey_glass};
 use resq::{Esn, EsnConfig, ReservoirConfig, Ridge, Sequence, WeightDistribution, seeded_rng};
 use std::hint::black_box;
@@ -92,5 +101,48 @@ fn generation(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, fit, generation);
+fn overlap(c: &mut Criterion) {
+    const ROWS: usize = 256;
+    let mut group = c.benchmark_group("esn_fit_overlap");
+    let esn = config(400).build(&mut seeded_rng(1)).unwrap();
+    let reservoir = esn.reservoir();
+    let features = esn.config().features();
+    let s = series(ROWS);
+    let harvest = |x: &mut resq::State| {
+        for u in &s {
+            reservoir.step_unchecked(x, black_box(&[*u]));
+        }
+    };
+    let rows: Vec<f64> = (0..ROWS * features)
+        .map(|i| ((i * 7919) % 1000) as f64 / 1000.0 - 0.5)
+        .collect();
+    let mut gram = vec![0.0; features * features];
+    // Rows of features, one per step: a features × ROWS column-major matrix.
+    let gram_product = |gram: &mut [f64]| {
+        let x = MatRef::from_column_major_slice(&rows, features, ROWS);
+        triangular::matmul(
+            MatMut::from_column_major_slice_mut(gram, features, features),
+            BlockStructure::TriangularLower,
+            Accum::Add,
+            x,
+            BlockStructure::Rectangular,
+            x.transpose(),
+            BlockStructure::Rectangular,
+            1.0,
+            Par::Seq,
+        )
+    };
+    let mut x = reservoir.zero_state();
+    group.bench_function("harvest_256_steps", |b| b.iter(|| harvest(&mut x)));
+    group.bench_function("gram_256_rows", |b| {
+        b.iter(|| gram_product(black_box(&mut gram)))
+    });
+    group.bench_function("both_on_two_threads", |b| {
+        // rayon's pool threads are already running: no thread start is timed.
+        b.iter(|| rayon::join(|| harvest(&mut x), || gram_product(black_box(&mut gram))))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, fit, generation, overlap);
 criterion_main!(benches);

@@ -5,7 +5,7 @@
 //!   (normalized error ≤ 0.4) in Lyapunov times, mean over test starts.
 //!
 //! Times (fits, Lorenz warm-ups and generation) are medians of `--repeats` runs, which
-//! must give the same bits. Writes `--out DIR/summary.json` (default `target/forecast`) and two plots
+//! must give the same values. Writes `--out DIR/summary.json` (default `target/forecast`) and two plots
 //! (`narma10.svg`, `lorenz.svg`); `--export DIR` also writes the data and settings for
 //! `scripts/reservoirpy_compare.py`.
 //!

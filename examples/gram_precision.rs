@@ -1,16 +1,23 @@
 //! Why resq sums its Gram matrix in f64: the Mackey–Glass forecaster of the
-//! `mackey_glass` example (400 units, 3 000 training steps, λ = 10⁻¹⁰) refitted from the
-//! same harvested features with three Gram matrices, `[x; u; 1]ᵀ[x; u; 1]`:
+//! `mackey_glass` example (400 units, 3 000 training steps, λ = 10⁻¹⁰ there) refitted
+//! from the same harvested features `z = [x; u; 1]` with three Gram matrices `Σ z zᵀ`:
 //!
-//! * **f64**: the features and the sums in f64 (what `Esn::fit` computes);
-//! * **f32 features**: the features rounded to f32, their products (exact) summed in f64;
-//! * **f32 sums**: blocks of 128 rows summed in f32 (as an f32 Gram product would),
-//!   the blocks added in f64.
+//! * **f64**: the features and the sums in f64 (what `Esn::fit` computes, here summed
+//!   row by row);
+//! * **f32 features**: the features rounded to f32 (their products are exact), summed in
+//!   f64: f32 storage, the same arithmetic;
+//! * **f32 sums**: the rounded features multiplied and summed in f32 in blocks of 128
+//!   rows (as an f32 Gram product would), the blocks added in f64: half the arithmetic's
+//!   width.
 //!
-//! Each is solved by Cholesky (faer) with λ on the weights, not the intercept, and
-//! scored by NRMSE84 over 20 closed-loop starts, mean over 5 seeds; `Esn::fit` itself is
-//! the reference. A system that is not positive definite is reported as such, and so is
-//! a free run that diverges (NRMSE84 above 1, worse than predicting the mean, or not finite).
+//! `Zᵀy` comes from the same (rounded or not) features, summed in f64. Each system is
+//! solved by Cholesky (faer) with λ on the weights, not the intercept, and scored by
+//! NRMSE84 over 20 closed-loop starts, mean over 5 seeds, with a closed loop written
+//! out here; the `Esn::fit` column is resq's own fit scored by `Esn::warm_up` and
+//! `Esn::generate`. At λ = 10⁻¹⁰ the system is so ill-conditioned that the order of the
+//! sums alone moves NRMSE84 by a few per cent (f64 against `Esn::fit`). A system that
+//! is not positive definite is reported as such, and so is a free run that diverges
+//! (NRMSE84 above 1, worse than predicting the mean, or not finite).
 //!
 //! ```text
 //! cargo run --release --example gram_precision            # λ = 1e-10, 1e-8, 1e-7, 1e-6
@@ -71,7 +78,7 @@ fn config(lambda: f64) -> EsnConfig {
     }
 }
 
-/// Lower triangle (row-major, full storage) of `Σ_t z_t z_tᵀ`, the products in `T`.
+/// Lower triangle (row-major, full storage) of `Σ_t z_t z_tᵀ`, summed in f64.
 fn gram_f64(rows: &[f64], f: usize) -> Vec<f64> {
     let mut g = vec![0.0; f * f];
     for z in rows.chunks_exact(f) {
@@ -116,8 +123,8 @@ fn solve(gram: &[f64], rhs: &[f64], f: usize, lambda: f64) -> Option<Vec<f64>> {
     Some((0..f).map(|i| w[(i, 0)]).collect())
 }
 
-/// NRMSE84 of each variant for one seed: `Esn::fit`, then f64, f32 features, f32 sums
-/// (`None`: not positive definite).
+/// NRMSE84 of each variant for one seed: `Esn::fit` (resq's own closed loop), then f64,
+/// f32 features, f32 sums (`None`: not positive definite).
 fn seed_scores(seed: u64, lambda: f64) -> resq::Result<[Option<f64>; 4]> {
     let len = TRAIN + 1 + STARTS * (WARMUP + HORIZON);
     let params = MackeyGlass {
@@ -142,20 +149,36 @@ fn seed_scores(seed: u64, lambda: f64) -> resq::Result<[Option<f64>; 4]> {
             targets.push(s[t + 1]);
         }
     }
-    let mut rhs = vec![0.0; f];
-    for (z, y) in rows.chunks_exact(f).zip(&targets) {
-        for (r, z) in rhs.iter_mut().zip(z) {
-            *r += z * y;
-        }
-    }
     let rows32: Vec<f32> = rows.iter().map(|&v| v as f32).collect();
     let widened: Vec<f64> = rows32.iter().map(|&v| f64::from(v)).collect();
 
     let sigma = Normalization::Std.scale(&raw)?;
+    let nrmse84 = |predicted: &[f64], actual: &[f64]| -> resq::Result<f64> {
+        if predicted.iter().any(|v| !v.is_finite()) {
+            return Ok(f64::INFINITY);
+        }
+        nrmse_at_horizon(predicted, actual, HORIZON, HORIZON, sigma)
+    };
+    let windows = (0..STARTS).map(|k| TRAIN + k * (WARMUP + HORIZON) + WARMUP);
+    let actual: Vec<f64> = windows
+        .clone()
+        .flat_map(|b| s[b + 1..=b + HORIZON].iter().copied())
+        .collect();
+    // The reference: resq's own warm-up and closed loop.
+    let mut predicted = Vec::new();
+    for b in windows.clone() {
+        let mut state = esn.warm_up(&s[b - WARMUP..b], Some(&s[b - WARMUP + 1..=b]))?;
+        match esn.generate(&mut state, HORIZON) {
+            Ok(generated) => predicted.extend(generated),
+            Err(resq::Error::NotFinite { .. }) => predicted.push(f64::NAN),
+            Err(e) => return Err(e),
+        }
+    }
+    let reference = nrmse84(&predicted, &actual)?;
+    // The same closed loop by hand for a solved `[w; b]`.
     let score = |w: &[f64]| -> resq::Result<f64> {
-        let (mut predicted, mut actual) = (Vec::new(), Vec::new());
-        for k in 0..STARTS {
-            let b = TRAIN + k * (WARMUP + HORIZON) + WARMUP;
+        let mut predicted = Vec::new();
+        for b in windows.clone() {
             let mut x = reservoir.zero_state();
             for t in b - WARMUP..b {
                 reservoir.step_unchecked(&mut x, &s[t..=t]);
@@ -167,20 +190,27 @@ fn seed_scores(seed: u64, lambda: f64) -> resq::Result<[Option<f64>; 4]> {
                 u = dot + w[UNITS] * u + w[UNITS + 1];
                 predicted.push(u);
             }
-            actual.extend_from_slice(&s[b + 1..=b + HORIZON]);
         }
-        nrmse_at_horizon(&predicted, &actual, HORIZON, HORIZON, sigma)
+        nrmse84(&predicted, &actual)
     };
-    let mut fitted = esn.readout().weights().to_vec();
-    fitted.push(esn.readout().intercept()[0]);
-    let variant = |gram: Vec<f64>| -> resq::Result<Option<f64>> {
+    // `Zᵀy` from the same features as the Gram matrix it is solved with.
+    let rhs = |rows: &[f64]| -> Vec<f64> {
+        let mut rhs = vec![0.0; f];
+        for (z, y) in rows.chunks_exact(f).zip(&targets) {
+            for (r, z) in rhs.iter_mut().zip(z) {
+                *r += z * y;
+            }
+        }
+        rhs
+    };
+    let variant = |gram: Vec<f64>, rhs: Vec<f64>| -> resq::Result<Option<f64>> {
         solve(&gram, &rhs, f, lambda).map(|w| score(&w)).transpose()
     };
     Ok([
-        Some(score(&fitted)?),
-        variant(gram_f64(&rows, f))?,
-        variant(gram_f64(&widened, f))?,
-        variant(gram_f32_sums(&rows32, f))?,
+        Some(reference),
+        variant(gram_f64(&rows, f), rhs(&rows))?,
+        variant(gram_f64(&widened, f), rhs(&widened))?,
+        variant(gram_f32_sums(&rows32, f), rhs(&widened))?,
     ])
 }
 
@@ -197,19 +227,33 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|v| {
                 let scores: Vec<Option<f64>> = per_seed.iter().map(|s| s[v]).collect();
                 let singular = scores.iter().filter(|s| s.is_none()).count();
-                let diverged = scores
-                    .iter()
+                let (diverged, good): (Vec<f64>, Vec<f64>) = scores
+                    .into_iter()
                     .flatten()
-                    .filter(|s| s.is_nan() || **s > 1.0)
-                    .count();
-                if singular > 0 {
-                    format!("not positive definite ({singular} of {} seeds)", cli.seeds)
-                } else if diverged > 0 {
-                    format!("free run diverges ({diverged} of {} seeds)", cli.seeds)
-                } else {
-                    let scores: Vec<f64> = scores.into_iter().flatten().collect();
-                    format!("{:.3e}", scores.iter().sum::<f64>() / scores.len() as f64)
+                    .partition(|s| s.is_nan() || *s > 1.0);
+                let mut cell = Vec::new();
+                if !good.is_empty() {
+                    let mean = good.iter().sum::<f64>() / good.len() as f64;
+                    cell.push(if good.len() as u64 == cli.seeds {
+                        format!("{mean:.3e}")
+                    } else {
+                        format!("{mean:.3e} ({} of {})", good.len(), cli.seeds)
+                    });
                 }
+                if !diverged.is_empty() {
+                    cell.push(format!(
+                        "free run diverges ({} of {})",
+                        diverged.len(),
+                        cli.seeds
+                    ));
+                }
+                if singular > 0 {
+                    cell.push(format!(
+                        "not positive definite ({singular} of {})",
+                        cli.seeds
+                    ));
+                }
+                cell.join("; ")
             })
             .collect();
         println!("| {lambda:e} | {} |", cells.join(" | "));

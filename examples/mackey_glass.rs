@@ -7,7 +7,7 @@
 //! loop for 84 steps; NRMSE84 is the RMSE of the 84th value over the starts divided by
 //! the series' standard deviation. Reports mean ± std over seeds, the fit time and the
 //! times per warm-up and per generated step (each the median of `--repeats` runs, which
-//! must give the same bits, then the mean over seeds), into `--out DIR/summary.json` with a plot
+//! must give the same values, then the mean over seeds), into `--out DIR/summary.json` with a plot
 //! (`DIR/mackey_glass.svg`, target vs generated). `--export DIR` also writes the data
 //! and the hyperparameters for `scripts/reservoirpy_compare.py`.
 //!

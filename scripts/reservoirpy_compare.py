@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Runs resq's time-series experiments again in ReservoirPy, on the same data and with the
-same hyperparameters, and prints one table of accuracy and time for both.
+same hyperparameters, and prints two tables for both: accuracy, and time per phase.
 
 Setup (once; ReservoirPy is on PyPI):
 
@@ -27,10 +27,14 @@ state (ReservoirPy: `Model.reset` first, untimed); "per step" is one closed-loop
 generation step (output fed back as the next input); "fit + generation" is the fit plus
 every generated step of the experiment (starts × horizon); "fit + warm-ups + generation"
 adds the teacher-forced warm-up before each start (starts × warm-up steps), the whole
-experiment after the model is built. Every time is the median of `timing_repeats` runs
-(the examples' `--repeats`, 5 by default; this script uses the count they exported), and
-each library must give the same result in every run. All wall clock on this machine,
-ReservoirPy through its public `Model.fit` / `Model.run` / `Model.step`.
+experiment after the model is built (ReservoirPy warms up its `Reservoir` node alone,
+with `Reservoir.run`: the readout has no state, and resq's teacher-forced
+`Esn::warm_up` does not evaluate it either).
+Each phase's time is the median of `timing_repeats` runs (the examples' `--repeats`, 5
+by default; this script uses the count they exported), Mackey-Glass's then averaged
+over seeds; the combined rows add those medians. Each library must give the same
+result in every run. All wall clock on this machine,
+ReservoirPy through its public `Model.fit` / `Reservoir.run` / `Model.step`.
 """
 
 import json
@@ -44,7 +48,8 @@ from reservoirpy.nodes import Input, Reservoir, Ridge
 
 
 def esn(units, sr, density, input_scale, bias_scale, leak, lam, seed):
-    """A ReservoirPy ESN with input-to-readout connections, [u, x] -> Ridge, and its Ridge."""
+    """A ReservoirPy ESN with input-to-readout connections, [u, x] -> Ridge, with its
+    Reservoir and Ridge nodes."""
     rng = np.random.default_rng(seed)
     reservoir = Reservoir(
         units,
@@ -61,7 +66,7 @@ def esn(units, sr, density, input_scale, bias_scale, leak, lam, seed):
     readout = Ridge(ridge=lam)
     data = Input()
     model = (data >> reservoir >> readout) & (data >> readout)
-    return model, readout
+    return model, reservoir, readout
 
 
 def repeated(repeats, run):
@@ -89,12 +94,13 @@ def fit_seconds(model, readout, x, y, washout, repeats):
     return repeated(repeats, run)[1][0]
 
 
-def closed_loop(model, prefix, carried, steps):
-    """Warm up on `prefix` (teacher inputs), then feed each output back as the input.
-    Returns the outputs and the seconds of the warm-up and of the generation."""
+def closed_loop(model, reservoir, prefix, carried, steps):
+    """Warm up the reservoir on `prefix` (teacher inputs; the readout has no state, so it
+    is not run), then feed each output back as the input. Returns the outputs and the
+    seconds of the warm-up and of the generation."""
     model.reset()
     t0 = time.perf_counter()
-    model.run(prefix)
+    reservoir.run(prefix)
     warmup = time.perf_counter() - t0
     out = np.empty((steps, carried.shape[-1]))
     v = carried
@@ -105,14 +111,14 @@ def closed_loop(model, prefix, carried, steps):
     return out, warmup, time.perf_counter() - t0
 
 
-def generation(model, starts, window, repeats):
+def generation(model, reservoir, starts, window, repeats):
     """Runs `closed_loop` from each start (`window(k)` gives its prefix, carried value and
     horizon), `repeats` times. Returns the outputs per start and the median seconds of all
     warm-ups and of all generated steps."""
     def run():
         outs, warmup, generate = [], 0.0, 0.0
         for k in range(starts):
-            out, w, g = closed_loop(model, *window(k))
+            out, w, g = closed_loop(model, reservoir, *window(k))
             outs.append(out)
             warmup += w
             generate += g
@@ -132,7 +138,7 @@ def mackey_glass(path):
     nrmse, fits, per_step, warmups = [], [], [], []
     for seed, series in enumerate(data["series"]):
         x = np.asarray(series)[:, None] - shift
-        model, readout = esn(s["units"], hp["spectral_radius"], hp["density"], hp["input_scale"],
+        model, reservoir, readout = esn(s["units"], hp["spectral_radius"], hp["density"], hp["input_scale"],
                              hp["bias_scale"], hp["leak_rate"], hp["lambda"], seed)
         model.initialize(x[:train], x[1:train + 1])
         fits.append(fit_seconds(model, readout, x[:train], x[1:train + 1], washout, repeats))
@@ -143,7 +149,7 @@ def mackey_glass(path):
         def window(k):
             b = end_of_warmup(k)
             return x[b - warmup:b], x[b], horizon
-        outs, (warm_time, gen_time) = generation(model, starts, window, repeats)
+        outs, (warm_time, gen_time) = generation(model, reservoir, starts, window, repeats)
         errors = [out[horizon - 1, 0] - x[end_of_warmup(k) + horizon, 0] for k, out in enumerate(outs)]
         nrmse.append(np.sqrt(np.mean(np.square(errors))) / np.std(np.asarray(series)))
         per_step.append(gen_time / max(1, starts * horizon))
@@ -153,7 +159,7 @@ def mackey_glass(path):
         "resq_accuracy": (s["nrmse84"]["mean"], s["nrmse84"]["std"]),
         "fit": np.mean(fits), "resq_fit": s["fit_seconds"],
         "step": np.mean(per_step), "resq_step": s["generate_seconds_per_step"],
-        "warmup": np.mean(warmups), "resq_warmup": s["warmup_seconds_per_step"],
+        "warmup": np.mean(warmups), "resq_warmup": s.get("warmup_seconds_per_step", np.nan),
         "generated": starts * horizon, "warmup_steps": starts * warmup,
     }
 
@@ -167,7 +173,7 @@ def forecast(path):
     # NARMA-10: one-step, open loop.
     n = data["narma10"]
     u, y, train = np.asarray(n["inputs"])[:, None], np.asarray(n["targets"])[:, None], n["train"]
-    model, readout = esn(units, 0.9, 0.05, 0.5, 0.2, 1.0, 1e-8, 100)
+    model, _, readout = esn(units, 0.9, 0.05, 0.5, 0.2, 1.0, 1e-8, 100)
     model.initialize(u[:train], y[:train])
     fit = fit_seconds(model, readout, u[:train], y[:train], 100, repeats)
     model.reset()
@@ -179,14 +185,14 @@ def forecast(path):
     lz, ls = data["lorenz"], s["lorenz"]
     x = np.asarray(lz["series"]).reshape(-1, 3)
     train, warmup, horizon, starts = lz["train"], lz["warmup"], lz["horizon"], lz["starts"]
-    model, readout = esn(units, ls["radius"], 0.05, ls["input_scale"], 0.2, 1.0, ls["lambda"], 200)
+    model, reservoir, readout = esn(units, ls["radius"], 0.05, ls["input_scale"], 0.2, 1.0, ls["lambda"], 200)
     model.initialize(x[:train], x[1:train + 1])
     fit = fit_seconds(model, readout, x[:train], x[1:train + 1], 100, repeats)
 
     def window(k):
         b = train + k * (warmup + horizon) + warmup
         return x[b - warmup:b], x[b], horizon
-    outs, (warm_time, gen_time) = generation(model, starts, window, repeats)
+    outs, (warm_time, gen_time) = generation(model, reservoir, starts, window, repeats)
     times = []
     for k, out in enumerate(outs):
         b = train + k * (warmup + horizon) + warmup
@@ -199,7 +205,7 @@ def forecast(path):
     results["lorenz"] = {"accuracy": (np.mean(times), np.std(times)), "resq_accuracy": (vt["mean"], vt["std"]),
                          "fit": fit, "resq_fit": ls["fit_seconds"],
                          "step": gen_time / max(1, starts * horizon), "resq_step": ls["generate_seconds_per_step"],
-                         "warmup": warm_time / max(1, starts * warmup), "resq_warmup": ls["warmup_seconds_per_step"],
+                         "warmup": warm_time / max(1, starts * warmup), "resq_warmup": ls.get("warmup_seconds_per_step", np.nan),
                          "generated": starts * horizon, "warmup_steps": starts * warmup}
     return results
 

@@ -7,7 +7,7 @@ use std::time::Instant;
 use resq::{Esn, Sequence};
 
 /// Fits `esn` on `train` `repeats` times and returns the median seconds of a fit. Every
-/// fit must give the same readout, bit for bit.
+/// fit must give the same readout (equal values).
 pub fn fit_seconds(
     esn: &mut Esn,
     train: Sequence<'_>,
