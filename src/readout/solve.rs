@@ -79,6 +79,10 @@ impl Sums<'_> {
         let (n, n_o, m) = (self.n_features, self.n_outputs, self.n_features + 1);
         let size = if ridge.fit_intercept { m } else { n };
         let b = Mat::from_fn(size, n_o, |i, o| (self.rhs)(o * m + i));
+        // A failed Cholesky leaves the system overwritten: it is rebuilt from the sums,
+        // or from a packed copy of its lower triangle (half the memory of a new matrix).
+        let factors = !matches!(ridge.solver, Solver::PseudoInverse { .. });
+        let mut copy = Vec::new();
         let mut built;
         let (mut a, read) = match self.gram {
             Gram::Read(gram) => {
@@ -87,11 +91,19 @@ impl Sums<'_> {
                 (built.as_mut(), Some(gram))
             }
             Gram::Buffer(buffer) => {
-                let mut view = MatMut::from_column_major_slice_mut(buffer, m, m)
-                    .submatrix_mut(0, 0, size, size);
                 for i in 0..n {
-                    view[(i, i)] += ridge.lambda;
+                    buffer[i * m + i] += ridge.lambda;
                 }
+                // Column j's rows j.. are contiguous in the column-major buffer. (The
+                // pseudo-inverse leaves the system as it is: no copy then.)
+                if factors {
+                    copy.reserve_exact(size * (size + 1) / 2);
+                    for j in 0..size {
+                        copy.extend_from_slice(&buffer[j * m + j..j * m + size]);
+                    }
+                }
+                let view = MatMut::from_column_major_slice_mut(buffer, m, m)
+                    .submatrix_mut(0, 0, size, size);
                 (view, None)
             }
         };
@@ -102,17 +114,6 @@ impl Sums<'_> {
                 expected: "small enough that λ plus the Gram diagonal stays finite",
             });
         }
-        // A failed Cholesky leaves `a` overwritten: the system is rebuilt from the sums,
-        // or from a packed copy of its lower triangle (half the memory of a new matrix).
-        let factors = !matches!(ridge.solver, Solver::PseudoInverse { .. });
-        let copy: Vec<f64> = match read {
-            Some(_) => Vec::new(),
-            None if !factors => Vec::new(), // the pseudo-inverse leaves `a` as it is
-            None => (0..size)
-                .flat_map(|j| (j..size).map(move |i| (i, j)))
-                .map(|(i, j)| a[(i, j)])
-                .collect(),
-        };
         let restore = |mut a: MatMut<'_, f64>| match read {
             Some(gram) => fill_lower(a, |i, j| gram(j * m + i), n, ridge.lambda),
             None => {
