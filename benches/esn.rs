@@ -6,8 +6,8 @@
 //! steps of the 400-unit network, the Gram product of 256 rows of 401 features (the
 //! lower triangle, with faer's triangular product on one thread, as `Esn::fit` sums it),
 //! and the two at once on two threads, as `Esn::fit` runs them. On two free
-//! cores the pair takes as long as the slower one; on cores that share their execution
-//! units it takes up to their sum.
+//! cores the pair would take about as long as the slower one; on cores that share their
+//! execution units it takes up to their sum.
 //!
 //! `cargo bench --bench esn -- --warm-up-time 1 --measurement-time 3`
 
@@ -20,7 +20,8 @@ use std::hint::black_box;
 
 const FIT_STEPS: usize = 10_000;
 
-/// The Mackey–Glass example's network at `units` units.
+/// The Mackey–Glass example's network at `units` units, except leak rate 1 (the example:
+/// 0.5) and λ = 10⁻⁹ (the example: 10⁻¹⁰).
 fn config(units: usize) -> EsnConfig {
     EsnConfig {
         reservoir: ReservoirConfig {
