@@ -142,7 +142,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         10,
         NARMA_TRAIN + NARMA_TEST,
         &mut resq::seeded_rng(cli.seed),
-    )?;
+    )
+    .map_err(|e| match e {
+        resq::Error::NotFinite { index, .. } => format!(
+            "NARMA-10 diverges for the inputs of --seed {} (from step {index}): \
+             about 1 seed in 40 does at this length; pick another",
+            cli.seed
+        )
+        .into(),
+        e => Box::<dyn std::error::Error>::from(e),
+    })?;
     let mut esn = narma_config(&cli).build(&mut resq::seeded_rng(100 + cli.seed))?;
     let narma_train = Sequence::new(&task.inputs[..NARMA_TRAIN], &task.targets[..NARMA_TRAIN]);
     let narma_fit = timing::fit_seconds(&mut esn, narma_train, cli.repeats)?;
@@ -230,6 +239,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let summary = serde_json::json!({
         "units": cli.units,
+        "seed": cli.seed,
         "timing_repeats": cli.repeats.max(1),
         "narma10": { "nrmse": narma_nrmse, "train_steps": NARMA_TRAIN, "test_steps": NARMA_TEST, "fit_seconds": narma_fit },
         "lorenz": {

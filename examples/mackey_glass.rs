@@ -42,6 +42,10 @@ struct Cli {
     /// Seeds (reservoir and series)
     #[arg(long, default_value_t = 5)]
     seeds: u64,
+    /// First seed: seeds run from here (the defaults were tuned on seeds 0–4; a later
+    /// range is a held-out check)
+    #[arg(long, default_value_t = 0)]
+    first_seed: u64,
     /// Test starts per seed
     #[arg(long, default_value_t = 20)]
     starts: usize,
@@ -187,10 +191,15 @@ fn mean_std(values: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
+/// The seeds run: `--seeds` of them from `--first-seed`.
+fn seed_range(cli: &Cli) -> std::ops::Range<u64> {
+    cli.first_seed..cli.first_seed.saturating_add(cli.seeds)
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cli = Cli::parse();
     let mut results = Vec::new();
-    for seed in 0..cli.seeds {
+    for seed in seed_range(&cli) {
         let r = run_seed(&cli, seed)?;
         println!(
             "seed {seed}: NRMSE{} = {:.3e}, fit {:.3} s ({}), {:.2} µs per generated step",
@@ -220,6 +229,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "units": cli.units,
         "train_steps": cli.train,
         "seeds": cli.seeds,
+        "first_seed": cli.first_seed,
         "starts": cli.starts,
         "fit_seconds": fit,
         "solver_used": results.iter().map(|r| r.solver.clone()).collect::<Vec<_>>(),
@@ -237,8 +247,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::write(&path, serde_json::to_string_pretty(&summary)?)?;
     if let Some((truth, generated)) = results.first().and_then(|r| r.plot.as_ref()) {
         let title = format!(
-            "Mackey–Glass, seed 0, first test start: {} free-running steps",
-            cli.horizon
+            "Mackey–Glass, seed {}, first test start: {} free-running steps",
+            cli.first_seed, cli.horizon
         );
         plot::target_vs_predicted(
             &cli.out.join("mackey_glass.svg"),
@@ -260,7 +270,7 @@ fn export(
 ) -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(dir)?;
     let data = serde_json::json!({
-        "series": (0..cli.seeds).map(|seed| series(cli, seed)).collect::<resq::Result<Vec<_>>>()?,
+        "series": seed_range(cli).map(|seed| series(cli, seed)).collect::<resq::Result<Vec<_>>>()?,
         "summary": summary,
     });
     std::fs::write(dir.join("mackey_glass.json"), serde_json::to_string(&data)?)?;

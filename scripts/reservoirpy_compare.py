@@ -136,7 +136,8 @@ def mackey_glass(path):
     warmup, washout, shift = hp["warmup"], hp["washout"], hp["shift"]
     repeats = s.get("timing_repeats", 1)
     nrmse, fits, per_step, warmups = [], [], [], []
-    for seed, series in enumerate(data["series"]):
+    # One network per seed for both libraries (the exported seeds start at first_seed).
+    for seed, series in enumerate(data["series"], start=s.get("first_seed", 0)):
         x = np.asarray(series)[:, None] - shift
         model, reservoir, readout = esn(s["units"], hp["spectral_radius"], hp["density"], hp["input_scale"],
                              hp["bias_scale"], hp["leak_rate"], hp["lambda"], seed)
@@ -169,11 +170,14 @@ def forecast(path):
     s = data["summary"]
     units = s["units"]
     repeats = s.get("timing_repeats", 1)
+    # ReservoirPy's weights are drawn from seeds that follow the exported seed, as resq's
+    # (100 + seed for NARMA, 200 + seed for Lorenz): each seed is another network for both.
+    seed = s.get("seed", 0)
     results = {}
     # NARMA-10: one-step, open loop.
     n = data["narma10"]
     u, y, train = np.asarray(n["inputs"])[:, None], np.asarray(n["targets"])[:, None], n["train"]
-    model, _, readout = esn(units, 0.9, 0.05, 0.5, 0.2, 1.0, 1e-8, 100)
+    model, _, readout = esn(units, 0.9, 0.05, 0.5, 0.2, 1.0, 1e-8, 100 + seed)
     model.initialize(u[:train], y[:train])
     fit = fit_seconds(model, readout, u[:train], y[:train], 100, repeats)
     model.reset()
@@ -185,7 +189,7 @@ def forecast(path):
     lz, ls = data["lorenz"], s["lorenz"]
     x = np.asarray(lz["series"]).reshape(-1, 3)
     train, warmup, horizon, starts = lz["train"], lz["warmup"], lz["horizon"], lz["starts"]
-    model, reservoir, readout = esn(units, ls["radius"], 0.05, ls["input_scale"], 0.2, 1.0, ls["lambda"], 200)
+    model, reservoir, readout = esn(units, ls["radius"], 0.05, ls["input_scale"], 0.2, 1.0, ls["lambda"], 200 + seed)
     model.initialize(x[:train], x[1:train + 1])
     fit = fit_seconds(model, readout, x[:train], x[1:train + 1], 100, repeats)
 

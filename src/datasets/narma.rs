@@ -28,8 +28,13 @@ pub struct Narma {
 /// A NARMA-`order` task of `steps` steps (order 10 or 30; see [`Narma`]). O(steps).
 ///
 /// # Errors
-/// [`Error::InvalidParameter`] (`order`) for another order; [`Error::NotFinite`] if the
-/// system diverges (it can for unlucky inputs at order 30), with the step.
+/// [`Error::InvalidParameter`] (`order`) for another order; [`Error::NotFinite`] (what =
+/// `"NARMA system (diverges from step)"`) if the system diverges for these inputs, with
+/// the first step from which it provably does: once the last `order` values all exceed
+/// (1 − a)/(b · order) (1.4 at order 10), every later value exceeds the one before and the
+/// series grows without bound. NARMA-10 does this for unlucky inputs: 12 of 2 000 seeds at
+/// 1 000 steps, 51 at 5 000, 196 at 20 000; NARMA-30 for none of 2 000 at 5 000 steps.
+/// Draw the inputs again (another seed) then.
 ///
 /// ```
 /// let task = resq::datasets::narma(30, 200, &mut resq::seeded_rng(1))?;
@@ -53,6 +58,9 @@ pub fn narma<R: Rng + ?Sized>(order: usize, steps: usize, rng: &mut R) -> Result
     // y[t] for t = 0..=steps; the window sum is kept incrementally.
     let mut y = vec![0.0; steps + 1];
     let mut window = 0.0;
+    // With the last `order` values all above this, a + b·Σ > 1 and y only grows.
+    let runaway = (1.0 - a) / (b * order as f64);
+    let mut above = 0usize;
     for t in 0..steps {
         window += y[t];
         if t >= order {
@@ -64,9 +72,11 @@ pub fn narma<R: Rng + ?Sized>(order: usize, steps: usize, rng: &mut R) -> Result
             0.0
         };
         y[t + 1] = a * y[t] + b * y[t] * window + 1.5 * delayed * inputs[t] + c;
-        if !y[t + 1].is_finite() {
+        above = if y[t + 1] > runaway { above + 1 } else { 0 };
+        // (NaN cannot arise from finite inputs; an overflow to ∞ is caught by the count.)
+        if above >= order || !y[t + 1].is_finite() {
             return Err(Error::NotFinite {
-                what: "NARMA system (step)",
+                what: "NARMA system (diverges from step)",
                 index: t + 1,
             });
         }
@@ -96,6 +106,68 @@ mod tests {
         for (t, (&got, &want)) in task.targets.iter().zip(&y[1..]).enumerate() {
             assert!((got - want).abs() < 1e-12, "t = {t}: {got} vs {want}");
         }
+    }
+
+    /// The recurrence run without any check, to overflow or to the end.
+    fn unchecked(order: usize, (a, b, c): (f64, f64, f64), u: &[f64]) -> Vec<f64> {
+        let mut y = vec![0.0f64; u.len() + 1];
+        for t in 0..u.len() {
+            let sum: f64 = (0..order).filter(|&i| i <= t).map(|i| y[t - i]).sum();
+            let delayed = if t + 1 >= order { u[t + 1 - order] } else { 0.0 };
+            y[t + 1] = a * y[t] + b * y[t] * sum + 1.5 * delayed * u[t] + c;
+        }
+        y
+    }
+
+    #[test]
+    fn divergence_is_reported_from_the_step_it_becomes_certain() {
+        // Seed 2 of a 5 000-step NARMA-10 diverges (found by scanning seeds).
+        let (steps, coefficients) = (5000, (0.3, 0.05, 0.1));
+        let err = narma(10, steps, &mut crate::seeded_rng(2)).unwrap_err();
+        let Error::NotFinite { index, .. } = err else {
+            panic!("{err:?}")
+        };
+        // The same inputs, drawn as `narma` draws them.
+        let mut rng = crate::seeded_rng(2);
+        let u: Vec<f64> = (0..steps).map(|_| 0.5 * rng.random::<f64>()).collect();
+        let y = unchecked(10, coefficients, &u);
+        // At the reported step the last 10 values all exceed 1.4, and never before.
+        let window_above = |t: usize| y[t - 9..=t].iter().all(|&v| v > 1.4);
+        assert!(window_above(index));
+        assert!((10..index).all(|t| !window_above(t)));
+        // From there the values only grow, to overflow.
+        let overflow = y.iter().position(|v| !v.is_finite()).expect("it overflows");
+        assert!(index < overflow, "{index} vs {overflow}");
+        assert!(y[index..overflow].windows(2).all(|w| w[1] > w[0]));
+    }
+
+    #[test]
+    fn a_series_that_ends_while_running_away_is_rejected_too() {
+        // Seed 483's 1 000 steps are all finite, but the last ten exceed 1.4: the system
+        // has left its bounded regime for good (found by scanning seeds).
+        let err = narma(10, 1000, &mut crate::seeded_rng(483)).unwrap_err();
+        assert!(matches!(err, Error::NotFinite { index: 999, .. }), "{err:?}");
+        let mut rng = crate::seeded_rng(483);
+        let u: Vec<f64> = (0..1000).map(|_| 0.5 * rng.random::<f64>()).collect();
+        let y = unchecked(10, (0.3, 0.05, 0.1), &u);
+        assert!(y.iter().all(|v| v.is_finite()));
+        assert!(y[990..=999].iter().all(|&v| v > 1.4));
+    }
+
+    #[test]
+    fn series_that_stay_bounded_are_unchanged_by_the_check() {
+        let mut bounded = 0;
+        for seed in 0..40 {
+            let Ok(task) = narma(10, 2000, &mut crate::seeded_rng(seed)) else {
+                continue;
+            };
+            bounded += 1;
+            let y = unchecked(10, (0.3, 0.05, 0.1), &task.inputs);
+            for (got, want) in task.targets.iter().zip(&y[1..]) {
+                assert!((got - want).abs() < 1e-12);
+            }
+        }
+        assert!(bounded >= 35, "{bounded} of 40");
     }
 
     #[test]
