@@ -100,8 +100,9 @@ impl Default for Rossler {
 /// t = (transient + 1) · dt · subsample. O((transient + len) · subsample).
 ///
 /// # Errors
-/// [`Error::InvalidParameter`] for a bad `dt` or `subsample`; [`Error::NotFinite`] if the
-/// integration overflows (e.g. a far too large dt).
+/// [`Error::InvalidParameter`] for a bad `dt` or `subsample`, or (`len`) if transient +
+/// len overflows; [`Error::TooLarge`] if `len` samples cannot be allocated;
+/// [`Error::NotFinite`] if the integration overflows (e.g. a far too large dt).
 ///
 /// ```
 /// use resq::datasets::{FlowSampling, Lorenz, lorenz};
@@ -172,9 +173,15 @@ fn integrate(
     crate::error::check_finite("initial", &initial)?;
     let axpy =
         |s: [f64; 3], h: f64, k: [f64; 3]| [s[0] + h * k[0], s[1] + h * k[1], s[2] + h * k[2]];
+    let samples = transient.checked_add(len).ok_or(Error::InvalidParameter {
+        name: "len",
+        value: len.to_string(),
+        expected: "transient + len to fit in usize",
+    })?;
+    let mut out =
+        crate::memory::try_with_capacity::<f64>("flow series", crate::memory::product(len, 3))?;
     let mut s = initial;
-    let mut out = Vec::with_capacity(len * 3);
-    for sample in 0..transient + len {
+    for sample in 0..samples {
         for _ in 0..subsample {
             let k1 = field(s);
             let k2 = field(axpy(s, 0.5 * dt, k1));
@@ -253,6 +260,36 @@ mod tests {
         for row in v.chunks(3) {
             assert!((row[0] - ro.a * z).abs() < 1e-9 && (row[2] - z).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn lengths_beyond_any_allocation_are_typed_errors() {
+        let once = FlowSampling {
+            transient: 0,
+            ..FlowSampling::default()
+        };
+        for len in [usize::MAX, 1 << 58] {
+            let r = lorenz(&Lorenz::default(), &once, len);
+            assert!(
+                matches!(
+                    r,
+                    Err(Error::TooLarge {
+                        what: "flow series",
+                        ..
+                    })
+                ),
+                "{r:?}"
+            );
+        }
+        let with_transient = FlowSampling {
+            transient: 10,
+            ..once
+        };
+        let r = rossler(&Rossler::default(), &with_transient, usize::MAX);
+        assert!(
+            matches!(r, Err(Error::InvalidParameter { name: "len", .. })),
+            "{r:?}"
+        );
     }
 
     #[test]

@@ -71,7 +71,8 @@ impl Default for MackeyGlass {
 /// # Errors
 /// [`Error::InvalidParameter`] for a non-positive or non-finite `tau`, `sample_step` or
 /// `n`, `substeps = 0`, a negative jitter, or `τ / dt` not a whole number;
-/// [`Error::NotFinite`] if the integration overflows.
+/// [`Error::TooLarge`] if the series or the delay ring (τ / dt + 1 values) cannot be
+/// allocated; [`Error::NotFinite`] if the integration overflows.
 ///
 /// ```
 /// use resq::datasets::{MackeyGlass, mackey_glass};
@@ -118,7 +119,14 @@ pub fn mackey_glass<R: Rng + ?Sized>(
             "a whole multiple (>= 1) of sample_step / substeps",
         ));
     }
-    let delay = delay as usize;
+    // The ring holds delay + 1 values: a τ / dt beyond any allocation is TooLarge.
+    let ring_len = if delay < 1e30 {
+        delay as u128 + 1
+    } else {
+        u128::MAX
+    };
+    let mut ring = crate::memory::try_with_capacity::<f64>("Mackey-Glass delay ring", ring_len)?;
+    let delay = ring_len as usize - 1;
     let total = params
         .transient
         .checked_add(len)
@@ -131,14 +139,14 @@ pub fn mackey_glass<R: Rng + ?Sized>(
             )
         })?;
     // Ring of the last `delay + 1` grid values: x(t − τ), …, x(t).
-    let mut ring: Vec<f64> = (0..=delay)
-        .map(|_| params.initial + params.history_jitter * (rng.random::<f64>() - 0.5))
-        .collect();
+    ring.extend(
+        (0..=delay).map(|_| params.initial + params.history_jitter * (rng.random::<f64>() - 0.5)),
+    );
     let mut head = delay; // index of x(t)
     let f = |x: f64, delayed: f64| {
         params.beta * delayed / (1.0 + delayed.powf(params.n)) - params.gamma * x
     };
-    let mut out = Vec::with_capacity(len);
+    let mut out = crate::memory::try_with_capacity::<f64>("Mackey-Glass series", len as u128)?;
     for k in 1..=total {
         let oldest = (head + 1) % (delay + 1); // x(t − τ)
         let next_oldest = (head + 2) % (delay + 1); // x(t − τ + dt)
@@ -223,6 +231,36 @@ mod tests {
             again,
             mackey_glass(&coarse, 50, &mut crate::seeded_rng(4)).unwrap()
         );
+    }
+
+    #[test]
+    fn sizes_beyond_any_allocation_are_too_large() {
+        let rng = &mut crate::seeded_rng(0);
+        let one_substep = MackeyGlass {
+            substeps: 1,
+            ..MackeyGlass::default()
+        };
+        let series = mackey_glass(&one_substep, 1 << 58, rng);
+        assert!(matches!(
+            series,
+            Err(Error::TooLarge {
+                what: "Mackey-Glass series",
+                ..
+            })
+        ));
+        // A delay of 10²⁵ steps: its ring of past values cannot exist.
+        let long_delay = MackeyGlass {
+            tau: 1e25,
+            ..one_substep
+        };
+        let ring = mackey_glass(&long_delay, 10, rng);
+        assert!(matches!(
+            ring,
+            Err(Error::TooLarge {
+                what: "Mackey-Glass delay ring",
+                ..
+            })
+        ));
     }
 
     #[test]

@@ -28,7 +28,8 @@ pub struct Narma {
 /// A NARMA-`order` task of `steps` steps (order 10 or 30; see [`Narma`]). O(steps).
 ///
 /// # Errors
-/// [`Error::InvalidParameter`] (`order`) for another order; [`Error::NotFinite`] (what =
+/// [`Error::InvalidParameter`] (`order`) for another order; [`Error::TooLarge`] if
+/// `steps` values cannot be allocated; [`Error::NotFinite`] (what =
 /// `"NARMA system (diverges from step)"`) if the system diverges for these inputs, with
 /// the first step from which it provably does: once the last `order` values all exceed
 /// (1 − a)/(b · order) (1.4 at order 10), every later value exceeds the one before and the
@@ -54,9 +55,10 @@ pub fn narma<R: Rng + ?Sized>(order: usize, steps: usize, rng: &mut R) -> Result
             });
         }
     };
-    let inputs: Vec<f64> = (0..steps).map(|_| 0.5 * rng.random::<f64>()).collect();
+    let mut inputs = crate::memory::try_with_capacity::<f64>("NARMA inputs", steps as u128)?;
+    inputs.extend((0..steps).map(|_| 0.5 * rng.random::<f64>()));
     // y[t] for t = 0..=steps; the window sum is kept incrementally.
-    let mut y = vec![0.0; steps + 1];
+    let mut y = crate::memory::try_filled("NARMA targets", steps as u128 + 1, 0.0)?;
     let mut window = 0.0;
     // With the last `order` values all above this, a + b·Σ > 1 and y only grows.
     let runaway = (1.0 - a) / (b * order as f64);
@@ -113,7 +115,11 @@ mod tests {
         let mut y = vec![0.0f64; u.len() + 1];
         for t in 0..u.len() {
             let sum: f64 = (0..order).filter(|&i| i <= t).map(|i| y[t - i]).sum();
-            let delayed = if t + 1 >= order { u[t + 1 - order] } else { 0.0 };
+            let delayed = if t + 1 >= order {
+                u[t + 1 - order]
+            } else {
+                0.0
+            };
             y[t + 1] = a * y[t] + b * y[t] * sum + 1.5 * delayed * u[t] + c;
         }
         y
@@ -146,7 +152,10 @@ mod tests {
         // Seed 483's 1 000 steps are all finite, but the last ten exceed 1.4: the system
         // has left its bounded regime for good (found by scanning seeds).
         let err = narma(10, 1000, &mut crate::seeded_rng(483)).unwrap_err();
-        assert!(matches!(err, Error::NotFinite { index: 999, .. }), "{err:?}");
+        assert!(
+            matches!(err, Error::NotFinite { index: 999, .. }),
+            "{err:?}"
+        );
         let mut rng = crate::seeded_rng(483);
         let u: Vec<f64> = (0..1000).map(|_| 0.5 * rng.random::<f64>()).collect();
         let y = unchecked(10, (0.3, 0.05, 0.1), &u);
@@ -168,6 +177,14 @@ mod tests {
             }
         }
         assert!(bounded >= 35, "{bounded} of 40");
+    }
+
+    #[test]
+    fn lengths_beyond_any_allocation_are_too_large() {
+        for steps in [usize::MAX, 1 << 60] {
+            let r = narma(10, steps, &mut crate::seeded_rng(0));
+            assert!(matches!(r, Err(Error::TooLarge { .. })), "{r:?}");
+        }
     }
 
     #[test]
