@@ -75,7 +75,7 @@ pub fn narma<R: Rng + ?Sized>(order: usize, steps: usize, rng: &mut R) -> Result
         };
         y[t + 1] = a * y[t] + b * y[t] * window + 1.5 * delayed * inputs[t] + c;
         above = if y[t + 1] > runaway { above + 1 } else { 0 };
-        // (NaN cannot arise from finite inputs; an overflow to ∞ is caught by the count.)
+        // (The finiteness check is a backstop: a runaway is counted before it overflows.)
         if above >= order || !y[t + 1].is_finite() {
             return Err(Error::NotFinite {
                 what: "NARMA system (diverges from step)",
