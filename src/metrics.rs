@@ -3,6 +3,10 @@
 //! chaotic forecast.
 //!
 //! All take equal-length, non-empty, finite slices and compute in one or two O(T) passes.
+//! So that no sum of squares can overflow (and return ∞, NaN or a wrong 0 as if it were
+//! a score), every value must lie within ±√(f64::MAX / 8T) for T values (≈ 4.7·10¹⁵⁰ at
+//! T = 10⁶); beyond that a metric is an [`Error::OutOfRange`] naming the value. Rescale
+//! such data first.
 //!
 //! ```
 //! use resq::metrics::{mse, nrmse, r2};
@@ -15,9 +19,15 @@
 
 use crate::Error;
 use crate::Result;
-use crate::error::{check_finite, check_len};
+use crate::error::{check_bounded, check_len};
 
-/// Checks equal lengths, at least one sample and finiteness.
+/// The largest magnitude a metric over `count` values accepts: differences of two such
+/// values square to at most 4L², and `count` of those sum to at most MAX / 2.
+fn magnitude_limit(count: usize) -> f64 {
+    (f64::MAX / (8.0 * count as f64)).sqrt()
+}
+
+/// Checks equal lengths, at least one sample, finiteness and the magnitude limit.
 fn check(predictions: &[f64], targets: &[f64]) -> Result<()> {
     check_len("predictions", targets.len(), predictions.len())?;
     if targets.is_empty() {
@@ -27,8 +37,24 @@ fn check(predictions: &[f64], targets: &[f64]) -> Result<()> {
             available: 0,
         });
     }
-    check_finite("predictions", predictions)?;
-    check_finite("targets", targets)
+    let limit = magnitude_limit(targets.len());
+    check_bounded("predictions", predictions, limit)?;
+    check_bounded("targets", targets, limit)
+}
+
+/// `error / scale`, or [`Error::InvalidParameter`] (`scale`) if a scale too small (a
+/// subnormal, say) makes the quotient overflow.
+fn normalized(error: f64, scale: f64) -> Result<f64> {
+    let quotient = error / scale;
+    if quotient.is_finite() {
+        Ok(quotient)
+    } else {
+        Err(Error::InvalidParameter {
+            name: "scale",
+            value: format!("{scale:e}"),
+            expected: "large enough that the error divided by it stays finite",
+        })
+    }
 }
 
 /// Sum of squared residuals and of squared deviations of the targets from their mean.
@@ -67,7 +93,8 @@ fn constant_targets() -> Error {
 ///
 /// # Errors
 /// [`Error::DimensionMismatch`] for different lengths, [`Error::NotEnoughSamples`] if
-/// empty, [`Error::NotFinite`] for NaN/∞.
+/// empty, [`Error::NotFinite`] for NaN/∞, [`Error::OutOfRange`] for a value beyond the
+/// [magnitude limit](self).
 ///
 /// ```
 /// assert_eq!(resq::metrics::mse(&[1.0, 3.0], &[0.0, 1.0])?, 2.5);
@@ -102,7 +129,7 @@ pub fn nrmse(predictions: &[f64], targets: &[f64]) -> Result<f64> {
     if tot == 0.0 {
         return Err(constant_targets());
     }
-    Ok((res / tot).sqrt())
+    Ok(normalized(res, tot)?.sqrt())
 }
 
 /// Coefficient of determination `R² = 1 − SS_res / SS_tot` (1 is perfect, 0 is the
@@ -122,7 +149,7 @@ pub fn r2(predictions: &[f64], targets: &[f64]) -> Result<f64> {
     if tot == 0.0 {
         return Err(constant_targets());
     }
-    Ok(1.0 - res / tot)
+    Ok(1.0 - normalized(res, tot)?)
 }
 
 /// Root mean squared error `√MSE`.
@@ -188,6 +215,7 @@ impl Normalization {
     ///
     /// # Errors
     /// [`Error::NotEnoughSamples`] if empty, [`Error::NotFinite`] for NaN/∞,
+    /// [`Error::OutOfRange`] beyond the [magnitude limit](self),
     /// [`Error::InvalidParameter`] (`targets`) if the scale is 0.
     ///
     /// ```
@@ -230,7 +258,8 @@ impl Normalization {
 /// `nrmse_with(.., Normalization::Std)`.
 ///
 /// # Errors
-/// As [`mse`], plus [`Error::InvalidParameter`] (`targets`) for a zero scale.
+/// As [`mse`], plus [`Error::InvalidParameter`] (`targets`) for a zero scale, or (`scale`)
+/// for one so small (subnormal) that the quotient overflows.
 ///
 /// ```
 /// use resq::metrics::{Normalization, nrmse_with};
@@ -243,7 +272,7 @@ pub fn nrmse_with(
     normalization: Normalization,
 ) -> Result<f64> {
     let rmse = rmse(predictions, targets)?;
-    Ok(rmse / normalization.scale(targets)?)
+    normalized(rmse, normalization.scale(targets)?)
 }
 
 /// NRMSE at a forecast horizon over several free runs: the RMSE, across runs, of the
@@ -255,7 +284,9 @@ pub fn nrmse_with(
 /// # Errors
 /// [`Error::DimensionMismatch`] for different lengths or a length that is not a multiple
 /// of `run_len`; [`Error::InvalidParameter`] if `horizon` is 0 or exceeds `run_len`, or
-/// `scale` is not finite and > 0; [`Error::NotEnoughSamples`] for no run; [`Error::NotFinite`].
+/// `scale` is not finite and > 0 (or so small that the quotient overflows);
+/// [`Error::NotEnoughSamples`] for no run; [`Error::NotFinite`] / [`Error::OutOfRange`] as
+/// [`mse`].
 ///
 /// ```
 /// // Two runs of 3 steps; at step 2 the errors are 1 and −1.
@@ -287,7 +318,7 @@ pub fn nrmse_at_horizon(
             .map(|run| run[horizon - 1])
             .collect()
     };
-    Ok(rmse(&at(predictions), &at(targets))? / scale)
+    normalized(rmse(&at(predictions), &at(targets))?, scale)
 }
 
 /// The threshold on the normalized error used by [`valid_prediction_steps`] by default:
@@ -385,6 +416,52 @@ mod tests {
             nrmse(&[1.0, 2.0], &[1.0, 1.0]),
             Err(Error::InvalidParameter { .. })
         ));
+    }
+
+    #[test]
+    fn values_whose_squares_would_overflow_are_out_of_range() {
+        let out_of_range = |r: Result<f64>| matches!(r, Err(Error::OutOfRange { .. }));
+        // The cases that used to return ∞, NaN or a constant-target score of 0 / 1.
+        assert!(out_of_range(mse(&[1.5e154], &[-1.5e154])));
+        assert!(out_of_range(rmse(&[1e200], &[-1e200])));
+        assert!(out_of_range(mae(&[1.7e308], &[-1.7e308])));
+        assert!(out_of_range(nrmse(&[0.0, 0.0], &[1e200, -1e200])));
+        assert!(out_of_range(nrmse(&[1.7e308; 2], &[1.7e308; 2])));
+        assert!(out_of_range(r2(&[1.7e308; 2], &[1.7e308; 2])));
+        assert!(out_of_range(Normalization::Std.scale(&[1.7e308; 2])));
+        let wide = [1e160, 1e6, -1e160, -1e6];
+        assert!(matches!(
+            valid_prediction_steps(&[1e160, 0.0, -1e160, 1.0], &wide, 2, 0.4),
+            Err(Error::OutOfRange {
+                what: "predictions",
+                index: 0,
+                ..
+            })
+        ));
+        // The limit for T values, and values just inside it: finite results.
+        let limit = magnitude_limit(2);
+        assert!((limit - (f64::MAX / 16.0).sqrt()).abs() <= 1e-15 * limit);
+        let inside = 0.999 * limit;
+        let m = mse(&[inside, -inside], &[-inside, inside]).unwrap();
+        assert!(m.is_finite() && m > 0.0);
+        assert!(nrmse(&[0.0, 0.0], &[inside, -inside]).unwrap() == 1.0);
+        assert!(out_of_range(mse(&[1.001 * limit, 0.0], &[0.0, 0.0])));
+    }
+
+    #[test]
+    fn a_scale_too_small_to_divide_by_is_an_error() {
+        let tiny_scale =
+            |r: Result<f64>| matches!(r, Err(Error::InvalidParameter { name: "scale", .. }));
+        assert!(tiny_scale(nrmse_with(
+            &[1.0, -1.0],
+            &[1e-320, -5e-321],
+            Normalization::Mean
+        )));
+        assert!(tiny_scale(nrmse_at_horizon(&[1.0], &[0.0], 1, 1, 5e-324)));
+        // Targets whose variance is subnormal against errors of order 1.
+        assert!(tiny_scale(r2(&[1.0, 1.0], &[1e-161, -1e-161])));
+        let big = nrmse_at_horizon(&[1.0], &[0.0], 1, 1, 1e-300).unwrap();
+        assert!((big / 1e300 - 1.0).abs() < 1e-15);
     }
 
     #[test]

@@ -31,7 +31,8 @@ use crate::{Error, Result};
 ///
 /// # Errors
 /// [`Error::InvalidParameter`] if `dim` or `k` is 0; [`Error::DimensionMismatch`] if the
-/// length is not a multiple of `dim`; [`Error::NotEnoughSamples`] if T ≤ k.
+/// length is not a multiple of `dim`; [`Error::NotFinite`] for a NaN or infinite value;
+/// [`Error::NotEnoughSamples`] if T ≤ k.
 ///
 /// ```
 /// let (u, y) = resq::datasets::forecast_pairs(&[1.0, 2.0, 3.0, 4.0], 1, 2)?;
@@ -50,10 +51,11 @@ pub fn forecast_pairs(series: &[f64], dim: usize, k: usize) -> Result<(Vec<f64>,
     }
     let steps = series.len() / dim;
     crate::error::check_len("series", steps * dim, series.len())?;
+    crate::error::check_finite("series", series)?;
     if steps <= k {
         return Err(Error::NotEnoughSamples {
             what: "forecast pairs",
-            needed: k + 1,
+            needed: k.saturating_add(1),
             available: steps,
         });
     }
@@ -64,6 +66,27 @@ pub fn forecast_pairs(series: &[f64], dim: usize, k: usize) -> Result<(Vec<f64>,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hostile_pairs_are_typed_errors() {
+        let r = forecast_pairs(&[1.0, 2.0, 3.0], 1, usize::MAX);
+        assert!(matches!(
+            r,
+            Err(Error::NotEnoughSamples {
+                needed: usize::MAX,
+                available: 3,
+                ..
+            })
+        ));
+        let r = forecast_pairs(&[f64::NAN, 1.0, f64::INFINITY], 1, 1);
+        assert!(matches!(
+            r,
+            Err(Error::NotFinite {
+                what: "series",
+                index: 0
+            })
+        ));
+    }
 
     #[test]
     fn pairs_shift_rows_by_k() {

@@ -236,7 +236,8 @@ impl EsnConfig {
     /// [`ReservoirConfig::build`].
     ///
     /// # Errors
-    /// As [`validate`](Self::validate) and [`ReservoirConfig::build`].
+    /// As [`validate`](Self::validate) and [`ReservoirConfig::build`];
+    /// [`Error::TooLarge`] if the readout (features × outputs weights) cannot be allocated.
     ///
     /// ```
     /// let esn = resq::EsnConfig::default().build(&mut resq::seeded_rng(0))?;
@@ -245,8 +246,9 @@ impl EsnConfig {
     /// ```
     pub fn build<R: Rng + ?Sized>(&self, rng: &mut R) -> Result<Esn> {
         self.validate()?;
+        // The readout first: a size it cannot have fails before the reservoir is drawn.
+        let readout = Readout::try_zeros(self.features(), self.outputs)?;
         let reservoir = self.reservoir_config().build(rng)?;
-        let readout = Readout::zeros(self.features(), self.outputs);
         Ok(Esn::assemble(self.clone(), reservoir, readout))
     }
 }

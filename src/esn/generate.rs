@@ -32,7 +32,9 @@ impl Esn {
     /// # Errors
     /// [`Error::DimensionMismatch`] / [`Error::NotFinite`] for the prefix's shapes or values;
     /// [`Error::InvalidParameter`] (`teacher`) for m = 0 without a teacher;
-    /// [`Error::NotFinite`] (what = `"generated output (step)"`) if the outputs diverge.
+    /// [`Error::NotFinite`] (what = `"generated output (step)"`) if the outputs diverge, or
+    /// with a teacher (what names the warm-up state) if the state does (a linear
+    /// reservoir can; so can fed-back values whose scaled sum overflows).
     ///
     /// ```
     /// use resq::{EsnConfig, Sequence};
@@ -59,7 +61,16 @@ impl Esn {
             let u = &inputs[t * m..(t + 1) * m];
             self.advance(&mut state, u, &fed_back);
             match teacher {
-                Some(y) => fed_back.copy_from_slice(&y[t * o..(t + 1) * o]),
+                Some(y) => {
+                    // No output is computed to catch a diverged state here: check it.
+                    if crate::simd::first_non_finite_f64(state.reservoir.as_slice()).is_some() {
+                        return Err(Error::NotFinite {
+                            what: "warm-up state (the reservoir diverged; index = the step)",
+                            index: t,
+                        });
+                    }
+                    fed_back.copy_from_slice(&y[t * o..(t + 1) * o]);
+                }
                 None => {
                     self.output_into(state.reservoir.as_slice(), u, &mut output);
                     if crate::simd::first_non_finite_f64(&output).is_some() {

@@ -776,3 +776,99 @@ fn sizes_whose_sums_wrap_are_rejected_by_validate() {
         Err(Error::InvalidParameter { name: "inputs", .. })
     ));
 }
+
+#[test]
+fn a_readout_too_large_to_allocate_is_an_error_not_an_abort() {
+    for outputs in [1usize << 40, 1 << 58, usize::MAX] {
+        let config = EsnConfig {
+            outputs,
+            feedback_scaling: None,
+            ..small_config()
+        };
+        let built = config.build(&mut crate::seeded_rng(0));
+        assert!(
+            matches!(
+                built,
+                Err(Error::TooLarge {
+                    what: "readout weights",
+                    ..
+                })
+            ),
+            "outputs {outputs}: {:?}",
+            built.err()
+        );
+    }
+}
+
+#[test]
+fn a_teacher_forced_warm_up_whose_state_diverges_is_an_error() {
+    // Fed-back values whose scaled sum overflows: inf − inf in the pre-activation.
+    let esn = EsnConfig {
+        feedback_scaling: Some(10.0),
+        ..small_config()
+    }
+    .build(&mut crate::seeded_rng(0))
+    .unwrap();
+    let teacher = vec![1e308; 2 * 10];
+    let err = esn.warm_up(&[0.1; 2 * 10], Some(&teacher)).unwrap_err();
+    assert!(
+        matches!(err, Error::NotFinite { what, index } if what.starts_with("warm-up state") && index <= 1),
+        "{err:?}"
+    );
+    // A linear reservoir with ρ = 50 blows up under a moderate teacher.
+    let linear = EsnConfig {
+        reservoir: ReservoirConfig {
+            activation: crate::Activation::Identity,
+            spectral_radius: 50.0,
+            ..small_config().reservoir
+        },
+        ..small_config()
+    }
+    .build(&mut crate::seeded_rng(0))
+    .unwrap();
+    let steps = 500;
+    let inputs = vec![1.0; 2 * steps];
+    let teacher = vec![0.1; 2 * steps];
+    let err = linear.warm_up(&inputs, Some(&teacher)).unwrap_err();
+    let Error::NotFinite { index, .. } = err else {
+        panic!("{err:?}")
+    };
+    // The same drive by hand: the state is finite before that step and not at it.
+    let mut state = linear.zero_state();
+    for t in 0..=index {
+        let fed: &[f64] = if t == 0 {
+            &[0.0, 0.0]
+        } else {
+            &teacher[2 * (t - 1)..2 * t]
+        };
+        linear.advance(&mut state, &inputs[2 * t..2 * t + 2], fed);
+        let finite = state.reservoir.as_slice().iter().all(|v| v.is_finite());
+        assert_eq!(finite, t < index, "step {t}");
+    }
+}
+
+#[test]
+fn lms_on_features_whose_norm_overflows_is_an_error_not_a_zero_readout() {
+    let config = EsnConfig {
+        learner: EsnLearner::Lms(crate::readout::LmsConfig::default()),
+        feedback_scaling: None,
+        washout: 0,
+        ..small_config()
+    };
+    // tanh keeps the states bounded; the inputs, fed to the readout too, square to ∞.
+    assert!(config.input_to_readout);
+    let mut esn = config.build(&mut crate::seeded_rng(0)).unwrap();
+    let huge = vec![1e200; 2 * 20];
+    let err = esn.fit(&[Sequence::new(&huge, &huge)]).unwrap_err();
+    assert!(
+        matches!(err, Error::NotFinite { what, index: 0 } if what.starts_with("LMS sample")),
+        "{err:?}"
+    );
+    assert!(esn.readout().weights().iter().all(|&w| w == 0.0)); // kept: still untrained
+    // The trainer alone: NLMS used to take a zero step and report success.
+    let mut lms = Lms::new(2, 1, LmsConfig::default()).unwrap();
+    lms.train(&[0.5, -0.5], &[1.0]).unwrap();
+    let err = lms.train(&[1e200, 1e200], &[1.0]).unwrap_err();
+    assert!(matches!(err, Error::NotFinite { index: 1, .. }), "{err:?}");
+    assert_eq!(lms.samples(), 1);
+}

@@ -126,7 +126,8 @@ impl Readout {
     /// The all-zero readout (what an untrained agent uses: every Q is 0).
     ///
     /// # Panics
-    /// If either size is 0.
+    /// If either size is 0, or if the weights (`n_features · n_outputs` values) cannot be
+    /// allocated.
     ///
     /// ```
     /// let r = resq::Readout::zeros(3, 2);
@@ -137,12 +138,21 @@ impl Readout {
             n_features > 0 && n_outputs > 0,
             "Readout::zeros needs sizes >= 1"
         );
-        Readout {
+        Self::try_zeros(n_features, n_outputs)
+            .unwrap_or_else(|e| panic!("Readout::zeros({n_features}, {n_outputs}): {e}"))
+    }
+
+    /// [`zeros`](Self::zeros), with [`Error::TooLarge`] for weights that cannot be
+    /// allocated (and [`Error::InvalidParameter`] for a zero size) instead of a panic.
+    pub(crate) fn try_zeros(n_features: usize, n_outputs: usize) -> Result<Self> {
+        check_sizes(n_features, n_outputs)?;
+        let count = crate::memory::product(n_features, n_outputs);
+        Ok(Readout {
             n_features,
-            weights: vec![0.0; n_features * n_outputs],
-            intercept: vec![0.0; n_outputs],
+            weights: crate::memory::try_filled("readout weights", count, 0.0)?,
+            intercept: crate::memory::try_filled("readout intercept", n_outputs as u128, 0.0)?,
             diagnostics: FitDiagnostics::NOT_FITTED,
-        }
+        })
     }
 
     /// Number of features (the state length a prediction takes).

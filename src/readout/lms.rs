@@ -85,7 +85,8 @@ impl LmsConfig {
 ///
 /// Plain LMS diverges when μ exceeds 2 / λ_max(E[x xᵀ]); the update that would make a
 /// weight non-finite is refused with [`Error::NotFinite`] (naming `"LMS weights"`),
-/// checked before any weight changes. A sample with x = 0 (and no intercept) is a no-op.
+/// checked before any weight changes; so is a sample whose ‖x‖² overflows (index = the
+/// samples trained so far). A sample with x = 0 (and no intercept) is a no-op.
 ///
 /// ```
 /// use resq::readout::{Lms, LmsConfig, Trainer};
@@ -165,6 +166,14 @@ impl Trainer for Lms {
     fn train(&mut self, x: &[f64], y: &[f64]) -> Result<()> {
         augment(&mut self.x, x, y, self.n_outputs, self.config.fit_intercept)?;
         let norm: f64 = self.x.iter().map(|v| v * v).sum();
+        if !norm.is_finite() {
+            // (Finite features whose squares overflow: NLMS would take a zero step and
+            // learn nothing, plain LMS would diverge.)
+            return Err(Error::NotFinite {
+                what: "LMS sample (‖x‖² overflows: rescale the features)",
+                index: self.samples as usize,
+            });
+        }
         if norm == 0.0 {
             self.samples += 1;
             return Ok(());
