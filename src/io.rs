@@ -1,8 +1,14 @@
 //! Loading and saving models and configs as JSON, with typed errors (feature `serde`).
 //!
-//! Every serializable type of the crate ([`Reservoir`](crate::Reservoir),
-//! [`Readout`](crate::Readout), [`TrainedAgent`](crate::TrainedAgent), the configs)
-//! validates itself while it is deserialized. These entry points report a rejected file
+//! The models ([`Reservoir`](crate::Reservoir), [`Readout`](crate::Readout),
+//! [`Esn`](crate::Esn), [`TrainedAgent`](crate::TrainedAgent)) and the configs with a
+//! `validate` ([`ReservoirConfig`](crate::ReservoirConfig), [`EsnConfig`](crate::EsnConfig),
+//! [`FittedQConfig`](crate::FittedQConfig), [`Ridge`](crate::Ridge),
+//! [`RlsConfig`](crate::readout::RlsConfig), [`LmsConfig`](crate::readout::LmsConfig),
+//! [`EpsilonSchedule`](crate::EpsilonSchedule)) validate themselves while they are
+//! deserialized, by serde_json or any other format; the other serializable types (a
+//! [`MemoryCapacityConfig`](crate::memory_capacity::MemoryCapacityConfig), a lone weight
+//! distribution) are checked where they are used. These entry points report a rejected file
 //! as [`Error::InvalidModel`] naming the part, the field, what it should be and what was
 //! found, with the parser's error as its [`source`](std::error::Error::source); a file
 //! that cannot be read or written is [`Error::Io`]. Saving re-reads what it wrote in
@@ -45,6 +51,36 @@ struct Rejection {
 thread_local! {
     static REJECTION: RefCell<Option<Rejection>> = const { RefCell::new(None) };
 }
+
+/// Implements `Serialize` and a validating `Deserialize` for a config type whose serde
+/// derive carries `#[serde(remote = "Self")]` (which makes the derived code the inherent
+/// `Type::serialize` / `Type::deserialize`): a loaded config is checked by its
+/// `validate()`, and a rejection names `$what`.
+macro_rules! validated_on_load {
+    ($type:ty, $what:literal) => {
+        impl serde::Serialize for $type {
+            fn serialize<S: serde::Serializer>(
+                &self,
+                serializer: S,
+            ) -> std::result::Result<S::Ok, S::Error> {
+                <$type>::serialize(self, serializer)
+            }
+        }
+
+        impl<'de> serde::Deserialize<'de> for $type {
+            fn deserialize<D: serde::Deserializer<'de>>(
+                deserializer: D,
+            ) -> std::result::Result<Self, D::Error> {
+                let value = <$type>::deserialize(deserializer)?;
+                value
+                    .validate()
+                    .map_err(|e| serde::de::Error::custom(crate::io::rejected($what, e)))?;
+                Ok(value)
+            }
+        }
+    };
+}
+pub(crate) use validated_on_load;
 
 /// Records `e` as the reason a deserialization fails (the first, innermost one wins) and
 /// returns it; every validating `TryFrom` of a mirror type calls this.

@@ -540,3 +540,63 @@ fn a_paper_reservoir_of_1e5_units_under_a_memory_limit_is_an_error() {
     );
     too_large(small_config(100_000, 10).build(&mut seeded_rng(0)));
 }
+
+#[test]
+fn configs_are_validated_when_loaded_and_never_saved_invalid() {
+    use resq::EsnConfig;
+    use resq::readout::{LmsConfig, RlsConfig};
+    let esn = to_value(&EsnConfig::default());
+    let mut bad = esn.clone();
+    bad["state_noise"] = json!(-1.0);
+    assert_eq!(rejected_field(load::<EsnConfig>(&bad)), "state_noise");
+    let mut bad = esn.clone();
+    bad["outputs"] = json!(0);
+    assert_eq!(rejected_field(load::<EsnConfig>(&bad)), "outputs");
+    let mut bad = esn.clone();
+    bad["reservoir"]["leak_rate"] = json!(-5.0);
+    assert_eq!(rejected_field(load::<EsnConfig>(&bad)), "leak_rate");
+
+    let reservoir = to_value(&small_config(40, 3));
+    let mut bad = reservoir.clone();
+    bad["leak_rate"] = json!(-5.0);
+    assert_eq!(rejected_field(load::<ReservoirConfig>(&bad)), "leak_rate");
+    let mut huge = reservoir.clone();
+    huge["units"] = json!(u64::MAX);
+    assert!(matches!(
+        load::<ReservoirConfig>(&huge),
+        Err(Error::InvalidModel {
+            what: "reservoir config",
+            ..
+        })
+    ));
+
+    let mut bad = to_value(&FittedQConfig::default());
+    bad["discount"] = json!(1.5);
+    assert_eq!(rejected_field(load::<FittedQConfig>(&bad)), "discount");
+    let mut bad = to_value(&RlsConfig::default());
+    bad["delta"] = json!(0.0);
+    assert!(load::<RlsConfig>(&bad).is_err());
+    let mut bad = to_value(&LmsConfig::default());
+    bad["learning_rate"] = json!(3.0);
+    assert!(load::<LmsConfig>(&bad).is_err());
+
+    // A pure feedback generator's reservoir has no input column of its own: valid as part
+    // of its EsnConfig, which checks it with the feedback column added.
+    let generator = EsnConfig {
+        reservoir: ReservoirConfig {
+            inputs: 0,
+            ..EsnConfig::default().reservoir
+        },
+        feedback_scaling: Some(0.5),
+        ..EsnConfig::default()
+    };
+    generator.validate().unwrap();
+    assert_eq!(load::<EsnConfig>(&to_value(&generator)).unwrap(), generator);
+
+    // Saving re-reads what it wrote: an invalid config is never written.
+    let invalid = EsnConfig {
+        state_noise: -1.0,
+        ..EsnConfig::default()
+    };
+    assert!(io::to_json_string(&invalid).is_err());
+}

@@ -46,9 +46,13 @@ use rand::Rng;
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(remote = "Self"))]
 pub struct EsnConfig {
     /// The reservoir; its `inputs` is the driving input dimension m (the feedback columns
     /// are added by [`build`](Self::build)).
+    // (Checked by `EsnConfig::validate` with the feedback columns added: with m = 0 it is
+    // not a valid config on its own.)
+    #[cfg_attr(feature = "serde", serde(with = "ReservoirConfig"))]
     pub reservoir: ReservoirConfig,
     /// Output dimension o.
     pub outputs: usize,
@@ -84,6 +88,9 @@ pub struct EsnConfig {
     #[cfg_attr(feature = "serde", serde(skip))]
     pub non_exhaustive: crate::NonExhaustive,
 }
+
+#[cfg(feature = "serde")]
+crate::io::validated_on_load!(EsnConfig, "esn config");
 
 impl Default for EsnConfig {
     /// One input, one output, the paper's reservoir without leak (α = 1), washout 100,

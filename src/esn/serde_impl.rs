@@ -8,6 +8,8 @@ use crate::{Error, Readout, Reservoir};
 /// validates itself), checked against each other on load.
 #[derive(serde::Serialize, serde::Deserialize)]
 pub(super) struct EsnData {
+    // Validated by `Esn::from_parts`, whose errors name the model.
+    #[serde(with = "EsnConfig")]
     config: EsnConfig,
     reservoir: Reservoir,
     readout: Readout,

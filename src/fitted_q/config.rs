@@ -150,9 +150,12 @@ impl ActionEncoding {
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(remote = "Self"))]
 pub struct FittedQConfig {
     /// The critic's reservoir. Its `inputs` is derived by [`FittedQ::new`](crate::FittedQ::new)
     /// (observation dimension + action width); the value given here is replaced.
+    // (Checked by `FittedQConfig::validate`.)
+    #[cfg_attr(feature = "serde", serde(with = "ReservoirConfig"))]
     pub reservoir: ReservoirConfig,
     /// The readout's regression.
     pub ridge: Ridge,
@@ -196,6 +199,9 @@ pub struct FittedQConfig {
 fn one_thread() -> usize {
     1
 }
+
+#[cfg(feature = "serde")]
+crate::io::validated_on_load!(FittedQConfig, "fitted-q config");
 
 impl Default for FittedQConfig {
     fn default() -> Self {

@@ -316,6 +316,8 @@ pub struct TrainedAgent {
 #[cfg(feature = "serde")]
 #[derive(serde::Deserialize)]
 struct TrainedAgentData {
+    // Validated by `TrainedAgent::new`, whose errors name the agent.
+    #[serde(deserialize_with = "FittedQConfig::deserialize")]
     config: FittedQConfig,
     reservoir: Reservoir,
     readout: Readout,

@@ -20,6 +20,7 @@ use crate::{Error, Result};
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(remote = "Self"))]
 pub struct LmsConfig {
     /// Step size μ.
     pub learning_rate: f64,
@@ -28,6 +29,9 @@ pub struct LmsConfig {
     /// Whether to fit an intercept.
     pub fit_intercept: bool,
 }
+
+#[cfg(feature = "serde")]
+crate::io::validated_on_load!(LmsConfig, "lms config");
 
 impl Default for LmsConfig {
     /// Normalized, μ = 0.5, intercept.

@@ -19,6 +19,7 @@ use crate::{Error, Result};
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(remote = "Self"))]
 pub struct RlsConfig {
     /// Forgetting factor λ ∈ (0, 1].
     pub forgetting: f64,
@@ -27,6 +28,9 @@ pub struct RlsConfig {
     /// Whether to fit an intercept.
     pub fit_intercept: bool,
 }
+
+#[cfg(feature = "serde")]
+crate::io::validated_on_load!(RlsConfig, "rls config");
 
 impl Default for RlsConfig {
     /// λ = 1, δ = 1e4, intercept (see the table on [`RlsConfig`]).

@@ -125,6 +125,7 @@ pub enum ProductPrecision {
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(remote = "Self"))]
 pub struct ReservoirConfig {
     /// Number of reservoir units n.
     pub units: usize,
@@ -162,6 +163,9 @@ pub struct ReservoirConfig {
     #[cfg_attr(feature = "serde", serde(skip))]
     pub non_exhaustive: crate::NonExhaustive,
 }
+
+#[cfg(feature = "serde")]
+crate::io::validated_on_load!(ReservoirConfig, "reservoir config");
 
 impl Default for ReservoirConfig {
     fn default() -> Self {

@@ -26,6 +26,8 @@ const WHAT: &str = "reservoir";
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct ReservoirData {
+    // Checked by the reservoir's validation, which names its fields `config.…`.
+    #[serde(with = "ReservoirConfig")]
     config: ReservoirConfig,
     weights: CsrData,
     input_weights: Vec<f64>,
