@@ -30,6 +30,12 @@ fn magnitude_limit(count: usize) -> f64 {
 /// Checks equal lengths, at least one sample, finiteness and the magnitude limit.
 fn check(predictions: &[f64], targets: &[f64]) -> Result<()> {
     check_len("predictions", targets.len(), predictions.len())?;
+    check_targets(targets)?;
+    check_bounded("predictions", predictions, magnitude_limit(targets.len()))
+}
+
+/// [`check`] of the targets alone.
+fn check_targets(targets: &[f64]) -> Result<()> {
     if targets.is_empty() {
         return Err(Error::NotEnoughSamples {
             what: "metric",
@@ -37,9 +43,7 @@ fn check(predictions: &[f64], targets: &[f64]) -> Result<()> {
             available: 0,
         });
     }
-    let limit = magnitude_limit(targets.len());
-    check_bounded("predictions", predictions, limit)?;
-    check_bounded("targets", targets, limit)
+    check_bounded("targets", targets, magnitude_limit(targets.len()))
 }
 
 /// `error / scale`, or [`Error::InvalidParameter`] (`scale`) if a scale too small (a
@@ -225,7 +229,7 @@ impl Normalization {
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn scale(self, targets: &[f64]) -> Result<f64> {
-        check(targets, targets)?;
+        check_targets(targets)?;
         let t = targets.len() as f64;
         let mean = targets.iter().sum::<f64>() / t;
         let variance = || targets.iter().map(|y| (y - mean) * (y - mean)).sum::<f64>() / t;
@@ -428,12 +432,18 @@ mod tests {
         assert!(out_of_range(nrmse(&[0.0, 0.0], &[1e200, -1e200])));
         assert!(out_of_range(nrmse(&[1.7e308; 2], &[1.7e308; 2])));
         assert!(out_of_range(r2(&[1.7e308; 2], &[1.7e308; 2])));
-        assert!(out_of_range(Normalization::Std.scale(&[1.7e308; 2])));
+        assert!(matches!(
+            Normalization::Std.scale(&[1.7e308; 2]),
+            Err(Error::OutOfRange {
+                what: "targets",
+                ..
+            })
+        ));
         let wide = [1e160, 1e6, -1e160, -1e6];
         assert!(matches!(
             valid_prediction_steps(&[1e160, 0.0, -1e160, 1.0], &wide, 2, 0.4),
             Err(Error::OutOfRange {
-                what: "predictions",
+                what: "targets",
                 index: 0,
                 ..
             })
