@@ -120,7 +120,10 @@ pub struct MemoryCapacity {
 /// [`Error::OutOfRange`] from [`Reservoir::run`] if the states leave the range the
 /// product can handle (a linear reservoir with ρ(W) > 1 diverges);
 /// [`Error::InvalidParameter`] naming the first bad field of `config` (`train` must
-/// exceed the units so that the fit is determined).
+/// exceed the units so that the fit is determined; `train` also if the steps overflow);
+/// [`Error::TooLarge`] if the input, states and least-squares system cannot be
+/// allocated; [`Error::NotFinite`] (index = delay − 1) if the fit is singular (ridge 0
+/// and states that do not depend on the input) or its sums overflow.
 ///
 /// ```
 /// use resq::memory_capacity::{MemoryCapacityConfig, memory_capacity};
@@ -138,12 +141,29 @@ pub fn memory_capacity(
     let delays = config.max_delay.unwrap_or(2 * n);
     validate(config, n, delays)?;
     let skip = config.washout.max(delays);
-    let steps = skip + config.train + config.test;
+    let steps = skip
+        .checked_add(config.train)
+        .and_then(|s| s.checked_add(config.test))
+        .ok_or(Error::InvalidParameter {
+            name: "train",
+            value: format!("{} + {} + {}", skip, config.train, config.test),
+            expected: "max(washout, delays) + train + test to fit in usize",
+        })?;
+    // The input, its states, the design matrix and the targets, asked for at once.
+    let rows = config
+        .train
+        .saturating_add(if config.ridge > 0.0 { n } else { 0 });
+    let values = [(steps, 1), (steps, n), (rows, n + 1), (rows, delays)]
+        .iter()
+        .fold(0u128, |sum, &(a, b)| {
+            sum.saturating_add(crate::memory::product(a, b))
+        });
+    crate::memory::check_obtainable("memory capacity", values.saturating_mul(8))?;
     let mut rng = crate::seeded_rng(config.seed);
     let a = config.amplitude;
-    let input: Vec<f64> = (0..steps)
-        .map(|_| a * (2.0 * rng.random::<f64>() - 1.0))
-        .collect();
+    let mut input =
+        crate::memory::try_with_capacity::<f64>("memory-capacity input", steps as u128)?;
+    input.extend((0..steps).map(|_| a * (2.0 * rng.random::<f64>() - 1.0)));
     // A diverging (linear, ρ > 1) reservoir is an error of the run: no estimate.
     let states = reservoir.run(&input)?;
     let state = |t: usize| &states[t * n..(t + 1) * n];
@@ -151,7 +171,6 @@ pub fn memory_capacity(
     // [states, 1] over the training steps, with √ridge·I rows below (no penalty on the
     // intercept column); targets u(t − k) in the columns.
     let (train, penalty) = (config.train, config.ridge.sqrt());
-    let rows = train + if config.ridge > 0.0 { n } else { 0 };
     let design = Mat::<f64>::from_fn(rows, n + 1, |i, j| match (i < train, j < n) {
         (true, true) => state(skip + i)[j],
         (true, false) => 1.0,
@@ -176,7 +195,13 @@ pub fn memory_capacity(
             *p = weights[(n, k)] + (0..n).map(|j| weights[(j, k)] * x[j]).sum::<f64>();
         }
         let target = &input[test_start - (k + 1)..test_start - (k + 1) + config.test];
-        per_delay.push(squared_correlation(&predicted, target));
+        // A singular fit (ridge 0 and states that ignore the input) or sums that overflow
+        // give NaN here: an error, not a capacity.
+        let r2 = squared_correlation(&predicted, target).ok_or(Error::NotFinite {
+            what: "memory-capacity fit (singular or overflowing least squares; index = the delay − 1: try ridge > 0 or a smaller amplitude)",
+            index: k,
+        })?;
+        per_delay.push(r2);
     }
     let total = per_delay.iter().sum();
     Ok(MemoryCapacity { per_delay, total })
@@ -212,8 +237,8 @@ fn validate(config: &MemoryCapacityConfig, units: usize, delays: usize) -> Resul
     Ok(())
 }
 
-/// corr²(a, b); 0 when either is constant.
-fn squared_correlation(a: &[f64], b: &[f64]) -> f64 {
+/// corr²(a, b); 0 when either is constant; `None` if a value or a sum is not finite.
+fn squared_correlation(a: &[f64], b: &[f64]) -> Option<f64> {
     let len = a.len() as f64;
     let (ma, mb) = (a.iter().sum::<f64>() / len, b.iter().sum::<f64>() / len);
     let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
@@ -223,11 +248,15 @@ fn squared_correlation(a: &[f64], b: &[f64]) -> f64 {
         saa += dx * dx;
         sbb += dy * dy;
     }
-    if saa == 0.0 || sbb == 0.0 {
+    if !(sab.is_finite() && saa.is_finite() && sbb.is_finite()) {
+        return None;
+    }
+    let r2 = if saa == 0.0 || sbb == 0.0 {
         0.0
     } else {
-        (sab * sab / (saa * sbb)).min(1.0)
-    }
+        sab * sab / (saa * sbb)
+    };
+    r2.is_finite().then(|| r2.min(1.0))
 }
 
 #[cfg(test)]
@@ -258,6 +287,90 @@ mod tests {
             test: 2_000,
             ..Default::default()
         }
+    }
+
+    #[test]
+    fn hostile_configs_are_typed_errors() {
+        let r = reservoir(20, Activation::Tanh, Topology::RandomSparse);
+        let base = MemoryCapacityConfig {
+            train: 500,
+            test: 200,
+            washout: 50,
+            ..Default::default()
+        };
+        let huge_delays = MemoryCapacityConfig {
+            max_delay: Some(1 << 40),
+            ..base.clone()
+        };
+        assert!(matches!(
+            memory_capacity(&r, &huge_delays),
+            Err(Error::TooLarge { .. })
+        ));
+        let huge_train = MemoryCapacityConfig {
+            train: 1 << 40,
+            ..base.clone()
+        };
+        assert!(matches!(
+            memory_capacity(&r, &huge_train),
+            Err(Error::TooLarge { .. })
+        ));
+        for overflowing in [
+            MemoryCapacityConfig {
+                test: usize::MAX,
+                ..base.clone()
+            },
+            MemoryCapacityConfig {
+                washout: usize::MAX,
+                ..base.clone()
+            },
+            MemoryCapacityConfig {
+                max_delay: Some(usize::MAX),
+                ..base.clone()
+            },
+        ] {
+            let result = memory_capacity(&r, &overflowing);
+            assert!(
+                matches!(result, Err(Error::InvalidParameter { name: "train", .. })),
+                "{result:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_singular_fit_is_an_error_not_a_full_capacity() {
+        // No input reaches the units: the states forget it, and with ridge 0 the fit is
+        // singular. It used to score corr² = NaN.min(1) = 1 for every delay.
+        let deaf = ReservoirConfig {
+            units: 20,
+            inputs: 1,
+            input_weights: crate::init::WeightDistribution::Discrete {
+                values: vec![0.0],
+                probabilities: vec![1.0],
+            },
+            ..ReservoirConfig::paper()
+        }
+        .build(&mut crate::seeded_rng(4))
+        .unwrap();
+        let config = MemoryCapacityConfig {
+            train: 500,
+            test: 200,
+            washout: 50,
+            ridge: 0.0,
+            max_delay: Some(5),
+            ..Default::default()
+        };
+        let result = memory_capacity(&deaf, &config);
+        assert!(
+            matches!(result, Err(Error::NotFinite { index: 0, .. })),
+            "{result:?}"
+        );
+        // With a ridge the same reservoir has (almost) no capacity, as it should.
+        let ridged = MemoryCapacityConfig {
+            ridge: 1e-6,
+            ..config
+        };
+        let mc = memory_capacity(&deaf, &ridged).unwrap();
+        assert!(mc.total < 0.1, "{}", mc.total);
     }
 
     #[test]

@@ -600,3 +600,118 @@ fn configs_are_validated_when_loaded_and_never_saved_invalid() {
     };
     assert!(io::to_json_string(&invalid).is_err());
 }
+
+#[test]
+fn online_learners_runs_and_batch_predictions_too_large_to_allocate_are_errors() {
+    use resq::readout::{Lms, LmsConfig, Rls, RlsConfig};
+    for (features, outputs) in [(1usize << 30, 1usize), (1, 1 << 40), (1, usize::MAX)] {
+        let rls = Rls::new(features, outputs, RlsConfig::default());
+        assert!(
+            matches!(
+                rls,
+                Err(Error::TooLarge { .. } | Error::InvalidParameter { .. })
+            ),
+            "RLS {features} × {outputs}: {:?}",
+            rls.err()
+        );
+    }
+    for (features, outputs) in [(1usize << 40, 1usize), (2, usize::MAX)] {
+        let lms = Lms::new(features, outputs, LmsConfig::default());
+        assert!(
+            matches!(lms, Err(Error::TooLarge { .. })),
+            "{:?}",
+            lms.err()
+        );
+    }
+    // n_features + 1 used to wrap to a zero-width learner in release builds.
+    let wraps = Lms::new(usize::MAX, 1, LmsConfig::default());
+    assert!(
+        matches!(
+            wraps,
+            Err(Error::InvalidParameter {
+                name: "n_features",
+                ..
+            })
+        ),
+        "{:?}",
+        wraps.err()
+    );
+    // 2¹⁷ × 2¹⁷ predictions of 8 bytes: 128 GiB.
+    let wide = Readout::new(vec![1.0; 1 << 17], vec![0.0; 1 << 17]).unwrap();
+    let batch = wide.predict_batch(&vec![1.0; 1 << 17]);
+    assert!(matches!(
+        batch,
+        Err(Error::TooLarge {
+            what: "predictions",
+            ..
+        })
+    ));
+    // 2 000 units × 2⁴⁰ / 2 000 steps: the states do not fit.
+    let r = small_config(2_000, 1).build(&mut seeded_rng(1)).unwrap();
+    let states = r.run(&vec![0.1; 1 << 26]);
+    assert!(
+        matches!(
+            states,
+            Err(Error::TooLarge {
+                what: "reservoir states",
+                ..
+            })
+        ),
+        "{:?}",
+        states.err().map(|e| e.to_string())
+    );
+}
+
+#[test]
+fn structured_weights_beyond_f32_and_dense_working_copies_are_checked_at_build() {
+    use resq::Topology;
+    let build = |topology: Topology, spectral_radius: f64| {
+        ReservoirConfig {
+            units: 20,
+            inputs: 1,
+            topology,
+            spectral_radius,
+            ..ReservoirConfig::paper()
+        }
+        .build(&mut seeded_rng(0))
+    };
+    // A cycle weight or an orthogonal radius whose entries overflow f32: the product
+    // would be infinite, the states NaN.
+    for (topology, radius) in [
+        (Topology::SimpleCycle { weight: 1e300 }, 0.9),
+        (Topology::DelayLine { weight: 1e300 }, 0.9),
+        (Topology::Orthogonal, 1e39),
+    ] {
+        let r = build(topology.clone(), radius);
+        assert!(
+            matches!(
+                r,
+                Err(Error::InvalidParameter {
+                    name: "topology",
+                    ..
+                })
+            ),
+            "{topology:?}: {:?}",
+            r.err()
+        );
+    }
+    assert!(build(Topology::SimpleCycle { weight: 1e30 }, 0.9).is_ok());
+    // Dense copies the sparse estimate did not count: an orthogonal W of 2¹⁷ units
+    // (137 GB of f64), and dense eigenvalues of 60 000 units.
+    let orthogonal = ReservoirConfig {
+        units: 1 << 17,
+        inputs: 1,
+        density: 1e-9,
+        topology: Topology::Orthogonal,
+        ..ReservoirConfig::paper()
+    };
+    assert!(too_large(orthogonal.build(&mut seeded_rng(0))) > 100_000_000_000);
+    let exact = ReservoirConfig {
+        units: 60_000,
+        inputs: 1,
+        density: 1e-4,
+        spectral: SpectralMethod::Exact,
+        ..ReservoirConfig::paper()
+    };
+    assert!(too_large(exact.build(&mut seeded_rng(0))) > 60_000 * 60_000 * 8);
+}

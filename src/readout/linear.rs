@@ -280,7 +280,8 @@ impl Readout {
     /// # Errors
     /// [`Error::DimensionMismatch`] if `xs.len()` is not a multiple of n_features,
     /// [`Error::NotFinite`] for NaN/∞ in `xs`, or for an overflowing prediction (index
-    /// into the returned T × n_outputs values).
+    /// into the returned T × n_outputs values); [`Error::TooLarge`] if the T × n_outputs
+    /// predictions cannot be allocated.
     ///
     /// ```
     /// let r = resq::Readout::new(vec![1.0, 1.0], vec![0.0])?;
@@ -293,7 +294,8 @@ impl Readout {
         let rows = xs.len() / n;
         check_len("states", rows * n, xs.len())?;
         check_finite("states", xs)?;
-        let mut out = vec![0.0; rows * n_o];
+        let mut out =
+            crate::memory::try_filled("predictions", crate::memory::product(rows, n_o), 0.0)?;
         for row in out.chunks_exact_mut(n_o) {
             row.copy_from_slice(&self.intercept);
         }

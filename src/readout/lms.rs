@@ -2,7 +2,7 @@
 
 use super::rls::split_weights;
 use super::trainer::{Trainer, augment, check_range};
-use super::{Readout, check_sizes};
+use super::{Readout, augmented_dim, check_sizes};
 use crate::{Error, Result};
 
 /// Hyperparameters of [`Lms`].
@@ -122,7 +122,8 @@ impl Lms {
     /// A learner for `n_features` inputs and `n_outputs` targets, starting at W = 0.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for a zero size or an invalid `config`.
+    /// [`Error::InvalidParameter`] for a zero size or an invalid `config`;
+    /// [`Error::TooLarge`] if the weights (outputs × (n_features + 1)) cannot be allocated.
     ///
     /// ```
     /// assert!(resq::readout::Lms::new(1, 0, Default::default()).is_err());
@@ -130,15 +131,20 @@ impl Lms {
     pub fn new(n_features: usize, n_outputs: usize, config: LmsConfig) -> Result<Self> {
         config.validate()?;
         check_sizes(n_features, n_outputs)?;
-        let dim = n_features + usize::from(config.fit_intercept);
+        use crate::memory::{check_obtainable, product, try_filled};
+        let dim = augmented_dim(n_features, config.fit_intercept)?;
+        let values = product(n_outputs, dim)
+            .saturating_add(dim as u128)
+            .saturating_add(n_outputs as u128);
+        check_obtainable("LMS state", values.saturating_mul(8))?;
         Ok(Lms {
             config,
             n_features,
             n_outputs,
             dim,
-            w: vec![0.0; n_outputs * dim],
-            x: vec![0.0; dim],
-            steps: vec![0.0; n_outputs],
+            w: try_filled("LMS weights", product(n_outputs, dim), 0.0)?,
+            x: try_filled("LMS state", dim as u128, 0.0)?,
+            steps: try_filled("LMS state", n_outputs as u128, 0.0)?,
             samples: 0,
         })
     }

@@ -105,6 +105,17 @@ mod private {
 }
 
 /// [`Error::InvalidParameter`] unless both sizes are at least 1.
+/// An online learner's row width: the features, plus the constant 1 with an intercept.
+fn augmented_dim(n_features: usize, fit_intercept: bool) -> Result<usize> {
+    n_features
+        .checked_add(usize::from(fit_intercept))
+        .ok_or(Error::InvalidParameter {
+            name: "n_features",
+            value: n_features.to_string(),
+            expected: "n_features + 1 to fit in usize",
+        })
+}
+
 fn check_sizes(n_features: usize, n_outputs: usize) -> Result<()> {
     for (name, value) in [("n_features", n_features), ("n_outputs", n_outputs)] {
         if value == 0 {

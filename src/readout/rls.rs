@@ -1,7 +1,7 @@
 //! [`Rls`]: recursive least squares with a forgetting factor.
 
 use super::trainer::{Trainer, augment, check_range};
-use super::{Readout, check_sizes};
+use super::{Readout, augmented_dim, check_sizes};
 use crate::{Error, Result};
 
 /// Hyperparameters of [`Rls`].
@@ -136,8 +136,9 @@ impl Rls {
     /// Memory: (n+1)(n+2)/2 + O(n · outputs) f64s.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for a zero size or an invalid `config`;
-    /// [`Error::DimensionMismatch`] if the triangle's size overflows.
+    /// [`Error::InvalidParameter`] for a zero size or an invalid `config`, or (`n_features`)
+    /// if the triangle's size overflows; [`Error::TooLarge`] if the triangle and the
+    /// weights cannot be allocated.
     ///
     /// ```
     /// let rls = resq::readout::Rls::new(3, 1, Default::default())?;
@@ -147,7 +148,7 @@ impl Rls {
     pub fn new(n_features: usize, n_outputs: usize, config: RlsConfig) -> Result<Self> {
         config.validate()?;
         check_sizes(n_features, n_outputs)?;
-        let dim = n_features + usize::from(config.fit_intercept);
+        let dim = augmented_dim(n_features, config.fit_intercept)?;
         let packed = dim
             .checked_add(1)
             .and_then(|d1| d1.checked_mul(dim))
@@ -158,7 +159,13 @@ impl Rls {
                 value: n_features.to_string(),
                 expected: "small enough for an (n+1)² / 2 f64 triangle",
             })?;
-        let mut p = vec![0.0; packed];
+        use crate::memory::{check_obtainable, product, try_filled};
+        // Everything at once first (one reservation, released), then each buffer.
+        let values = (packed as u128)
+            .saturating_add(product(n_outputs, dim))
+            .saturating_add(3 * dim as u128);
+        check_obtainable("RLS state", values.saturating_mul(8))?;
+        let mut p = try_filled("RLS inverse covariance", packed as u128, 0.0)?;
         for i in 0..dim {
             p[diagonal_index(i)] = config.delta;
         }
@@ -168,11 +175,11 @@ impl Rls {
             n_outputs,
             dim,
             p,
-            u: vec![0.0; dim],
+            u: try_filled("RLS state", dim as u128, 0.0)?,
             scale: 1.0,
-            w: vec![0.0; n_outputs * dim],
-            x: vec![0.0; dim],
-            k: vec![0.0; dim],
+            w: try_filled("RLS weights", product(n_outputs, dim), 0.0)?,
+            x: try_filled("RLS state", dim as u128, 0.0)?,
+            k: try_filled("RLS state", dim as u128, 0.0)?,
             samples: 0,
         })
     }

@@ -333,17 +333,36 @@ impl ReservoirConfig {
     pub(crate) fn estimated_bytes(&self) -> u128 {
         use crate::memory::{bytes_of, product};
         let n = self.units;
+        let square = product(n, n);
+        let orthogonal = matches!(self.topology, Topology::Orthogonal);
         let nnz = if self.spectral_radius == 0.0 {
             0
+        } else if orthogonal {
+            square
         } else {
-            (product(n, n) as f64 * self.density * 1.05) as u128
+            (square as f64 * self.density * 1.05) as u128
         };
         let dense = match self.storage {
-            WeightStorage::Dense => bytes_of::<f32>(product(n, n)),
+            WeightStorage::Dense => bytes_of::<f32>(square),
             _ => 0,
+        };
+        // Dense f64 working copies: an orthogonal W is drawn as a QR factor and listed as
+        // (row, column, value) triplets; a radius measured by dense eigenvalues copies W
+        // and factors it.
+        let orthogonal_draw = if orthogonal {
+            bytes_of::<[f64; 6]>(square)
+        } else {
+            0
+        };
+        let dense_radius = if self.spectral.iterative_options(n).is_none() {
+            bytes_of::<[f64; 3]>(square)
+        } else {
+            0
         };
         bytes_of::<[u8; 24]>(nnz)
             .saturating_add(dense)
+            .saturating_add(orthogonal_draw)
+            .saturating_add(dense_radius)
             .saturating_add(bytes_of::<[f64; 2]>(product(n, self.inputs)))
             .saturating_add(bytes_of::<[f64; 2]>(n as u128 + 1))
     }
@@ -354,8 +373,16 @@ impl ReservoirConfig {
         let structured = self
             .topology
             .build(n, self.spectral_radius, streams, self.spectral)?;
-        if let Some(structured) = structured {
-            return Ok(structured);
+        if let Some((w, rho)) = structured {
+            // The product runs in f32: a weight beyond its range would be infinite.
+            if let Some(v) = w.values.iter().find(|v| !fits_f32(**v)) {
+                return Err(Error::InvalidParameter {
+                    name: "topology",
+                    value: format!("{:?} (a weight of W is {v})", self.topology),
+                    expected: "weights within f32 range (the product runs in f32)",
+                });
+            }
+            return Ok((w, rho));
         }
         if self.spectral_radius == 0.0 {
             return Ok((Csr::zeros(n, n)?, 0.0));
@@ -890,7 +917,8 @@ impl Reservoir {
     /// [`Error::DimensionMismatch`] if `inputs.len()` is not a multiple of the input
     /// dimension; [`Error::NotFinite`] for a NaN or infinite input; [`Error::OutOfRange`]
     /// for an input beyond [`step`](Self::step)'s bound, or (linear activation only) for a
-    /// state that grew past it: the reservoir diverged, and the index says where.
+    /// state that grew past it: the reservoir diverged, and the index says where;
+    /// [`Error::TooLarge`] if the T × n states cannot be allocated.
     ///
     /// ```
     /// let r = resq::ReservoirConfig { units: 5, inputs: 2, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
@@ -903,7 +931,10 @@ impl Reservoir {
         check_len("inputs", inputs.len() / m * m, inputs.len())?;
         check_bounded("inputs", inputs, self.limits.input)?;
         let mut state = self.zero_state();
-        let mut states = Vec::with_capacity(inputs.len() / m * self.units());
+        let mut states = crate::memory::try_with_capacity::<f64>(
+            "reservoir states",
+            crate::memory::product(inputs.len() / m, self.units()),
+        )?;
         // A tanh state stays in [−1, 1]; a linear one can grow past the product's range.
         let bounded = matches!(
             self.config.activation,
