@@ -501,3 +501,62 @@ fn overflowing_returns_name_the_returns_and_drop_the_episode() {
     // The episode's samples were dropped: nothing non-finite reached the window.
     assert_eq!(agent.window_samples(), 0);
 }
+
+#[test]
+fn a_diverging_linear_critic_is_an_error_in_greedy_episodes_too() {
+    // A linear reservoir with ρ = 3 grows without bound over a 1 000-step episode.
+    let config = FittedQConfig {
+        reservoir: ReservoirConfig {
+            activation: resq::Activation::Identity,
+            leak_rate: 1.0,
+            spectral_radius: 3.0,
+            ..small_config(3).reservoir
+        },
+        ..small_config(3)
+    };
+    let mut env = FixedLength::new(1_000);
+    let agent = FittedQ::new(config, &env).unwrap();
+    let mut states = Vec::new();
+    let err = agent
+        .policy()
+        .episode(&mut env, &mut resq::seeded_rng(1), Some(&mut states))
+        .unwrap_err();
+    assert!(
+        matches!(err, Error::OutOfRange { what: "state", .. }),
+        "{err:?}"
+    );
+    // It used to return Ok with most states non-finite; every state recorded before the
+    // error is finite but one at most (the one the next decision rejected).
+    let non_finite = states.iter().filter(|v| !v.is_finite()).count();
+    assert!(
+        non_finite <= 40,
+        "{non_finite} non-finite of {}",
+        states.len()
+    );
+}
+
+#[test]
+fn q_scores_that_overflow_are_an_error_not_a_random_choice() {
+    let env = FixedLength::new(20);
+    let agent = FittedQ::new(small_config(3), &env).unwrap();
+    let trained = agent.trained();
+    let units = trained.reservoir().units();
+    let huge = resq::Readout::new(
+        (0..units)
+            .map(|i| if i % 2 == 0 { f64::MAX } else { -f64::MAX })
+            .collect(),
+        vec![f64::MAX],
+    )
+    .unwrap();
+    let overflowing =
+        resq::TrainedAgent::new(trained.config().clone(), trained.reservoir().clone(), huge)
+            .unwrap();
+    let err = overflowing
+        .policy()
+        .evaluate(&mut env.clone(), 3, &mut resq::seeded_rng(2))
+        .unwrap_err();
+    assert!(
+        matches!(err, Error::NotFinite { what, .. } if what.starts_with("Q score")),
+        "{err:?}"
+    );
+}

@@ -111,19 +111,20 @@ impl<'a> Policy<'a> {
         for (row, &a) in scratch.alternatives.chunks_exact_mut(width).zip(candidates) {
             self.actions.write(a, row);
         }
-        // Only the observation can be non-finite: the state is ours (finite inputs keep it
-        // finite) and the action values come from a validated encoding.
+        // The observation is the environment's: NaN there is its error. The checked
+        // candidates then bound the input and the state (a huge observation, or a linear
+        // reservoir that diverges, is OutOfRange, never a NaN state).
         let observation_dim = scratch.input.len() - width;
         crate::error::check_finite("observation", &scratch.input[..observation_dim])?;
-        self.reservoir.candidates_unchecked(
+        self.reservoir.candidates(
             state,
             &scratch.input,
             &scratch.varied,
             &scratch.alternatives,
             &mut scratch.candidates,
-        );
+        )?;
         let (chosen, action) = if greedy {
-            let best = self.best_candidate(rng, scratch);
+            let best = self.best_candidate(rng, scratch)?;
             (best, scratch.allowed[best])
         } else {
             (0, action)
@@ -132,12 +133,20 @@ impl<'a> Policy<'a> {
         Ok((action, kind))
     }
 
-    /// Index of the highest-scoring candidate, ties broken uniformly at random.
-    fn best_candidate(&self, rng: &mut dyn Rng, scratch: &mut Scratch) -> usize {
+    /// Index of the highest-scoring candidate, ties broken uniformly at random; an error
+    /// if a score is not finite (finite weights whose weighted sum overflows), which would
+    /// make the choice meaningless.
+    fn best_candidate(&self, rng: &mut dyn Rng, scratch: &mut Scratch) -> Result<usize> {
         let mut best_score = f64::NEG_INFINITY;
         scratch.best.clear();
         for i in 0..scratch.candidates.len() {
             let q = self.readout.score(0, scratch.candidates.state(i));
+            if !q.is_finite() {
+                return Err(Error::NotFinite {
+                    what: "Q score (the readout's weighted sum overflows; index = the candidate)",
+                    index: i,
+                });
+            }
             if q > best_score {
                 best_score = q;
                 scratch.best.clear();
@@ -146,11 +155,10 @@ impl<'a> Policy<'a> {
                 scratch.best.push(i);
             }
         }
-        match scratch.best.len() {
-            0 => 0, // every score NaN: cannot happen with a validated readout
+        Ok(match scratch.best.len() {
             1 => scratch.best[0],
-            n => scratch.best[rng.random_range(0..n)],
-        }
+            n => scratch.best[rng.random_range(0..n)], // n ≥ 1: every score is finite
+        })
     }
 
     /// Runs one greedy episode (ε = 0, no learning) and returns its report; if `states`
