@@ -134,10 +134,6 @@ impl Readout {
     /// assert_eq!(r.predict(&[1.0, 2.0, 3.0]).unwrap(), vec![0.0, 0.0]);
     /// ```
     pub fn zeros(n_features: usize, n_outputs: usize) -> Self {
-        assert!(
-            n_features > 0 && n_outputs > 0,
-            "Readout::zeros needs sizes >= 1"
-        );
         Self::try_zeros(n_features, n_outputs)
             .unwrap_or_else(|e| panic!("Readout::zeros({n_features}, {n_outputs}): {e}"))
     }
