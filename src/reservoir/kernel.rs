@@ -317,8 +317,9 @@ pub(crate) struct SignedSlices {
     pairs: Vec<u32>,
 }
 
-/// W's rows by decreasing length (stable): the order both single-magnitude layouts slice
-/// them in, so that the rows of a slice have similar lengths (little padding).
+/// W's rows by decreasing length (stable): the order the scalar single-magnitude layout
+/// slices them in, so that the rows of a slice have similar lengths (little padding), and
+/// the one the windows layout starts regrouping from.
 pub(crate) fn rows_by_decreasing_length(w: &Csr) -> Vec<usize> {
     let mut order: Vec<usize> = (0..w.rows).collect();
     order.sort_by_key(|&r| std::cmp::Reverse(w.row_ptr[r + 1] - w.row_ptr[r]));

@@ -27,8 +27,8 @@ const STEP_COST: usize = 2;
 const BLOCK_COST: usize = 4;
 const SCALAR_STEP_COST: usize = 10;
 
-/// W in windows of 31 columns × slices of 16 rows (rows sorted by decreasing length, as in
-/// SELL). For each window and slice, `steps` k-steps of 16 entry bytes: the column within
+/// W in windows of 31 columns × slices of 16 rows (rows grouped by [`grouped_rows`] so
+/// that a slice's rows fill the same windows alike). For each window and slice, `steps` k-steps of 16 entry bytes: the column within
 /// the window in bits 0–4 (`vpermt2ps` reads only those), the sign bit set for a negative
 /// entry (sign-extended, it becomes the f32 sign bit to flip), or [`PAD`].
 #[derive(Debug, Clone)]
@@ -65,6 +65,7 @@ impl SignedWindows {
                 .step_by(LANES)
                 .map(|&r| w.row_ptr[r + 1] - w.row_ptr[r])
                 .sum::<usize>();
+        let order = grouped_rows(w, order);
         Self::within(w, order, budget, cpu)
     }
 
@@ -132,7 +133,13 @@ impl SignedWindows {
     /// The layout whatever the cost model says (tests compare it on every shape).
     #[cfg(test)]
     pub(crate) fn without_cost_model(w: &Csr, cpu: Avx512) -> Self {
-        Self::within(w, rows_by_decreasing_length(w), usize::MAX, cpu).expect("no budget")
+        Self::within(
+            w,
+            grouped_rows(w, rows_by_decreasing_length(w)),
+            usize::MAX,
+            cpu,
+        )
+        .expect("no budget")
     }
 
     /// `out = scale · W x`. `scratch` holds the window tables and the running sums.
@@ -227,5 +234,165 @@ impl SignedWindows {
         for (&r, &a) in self.rows.iter().zip(sums.iter()) {
             out[r as usize] = scale * f64::from(a);
         }
+    }
+}
+
+/// Rows (from `by_length`, W's rows by decreasing length) regrouped so that each slice's
+/// 16 rows have about the same number of entries in each window: a slice takes as many
+/// k-steps in a window as its fullest row there, so rows alike waste fewer padding lanes.
+/// Greedy: a slice starts with the longest row left and adds, 15 times, the row among
+/// the next few longest that adds the fewest k-steps (ties: the longer). Each row's
+/// entries are still added in column order, so the product has the same bits.
+/// Kept only if it pads less than the length order (greedy can lose on a few rows).
+/// Above 4 096 rows (where the count table would grow large) rows keep their order.
+fn grouped_rows(w: &Csr, by_length: Vec<usize>) -> Vec<usize> {
+    const MAX_ROWS: usize = 4096;
+    /// Candidate rows × windows looked at per pick, at most.
+    const SEARCH: usize = 4096;
+    let windows = w.cols.div_ceil(WINDOW);
+    if w.rows > MAX_ROWS || windows == 0 {
+        return by_length;
+    }
+    // counts[r · windows + k]: row r's entries in window k (≤ 31).
+    let mut counts = vec![0u8; w.rows * windows];
+    for r in 0..w.rows {
+        for &c in &w.col_idx[w.row_ptr[r]..w.row_ptr[r + 1]] {
+            counts[r * windows + c as usize / WINDOW] += 1;
+        }
+    }
+    let row_counts = |r: usize| &counts[r * windows..(r + 1) * windows];
+    let candidates = (SEARCH / windows).clamp(1, 64);
+    let pool_order = by_length.clone();
+    let mut pool = std::collections::VecDeque::from(by_length);
+    let mut order = Vec::with_capacity(w.rows);
+    let mut fullest = vec![0u8; windows];
+    while let Some(seed) = pool.pop_front() {
+        fullest.copy_from_slice(row_counts(seed));
+        order.push(seed);
+        for _ in 1..LANES {
+            let added = |r: usize| -> u32 {
+                row_counts(r)
+                    .iter()
+                    .zip(&fullest)
+                    .map(|(&c, &m)| u32::from(c.saturating_sub(m)))
+                    .sum()
+            };
+            let Some((_, best)) = pool
+                .iter()
+                .take(candidates)
+                .enumerate()
+                .map(|(i, &r)| (added(r), i))
+                .min()
+            else {
+                break;
+            };
+            let row = pool.remove(best).expect("an index from the pool");
+            for (m, &c) in fullest.iter_mut().zip(row_counts(row)) {
+                *m = (*m).max(c);
+            }
+            order.push(row);
+        }
+    }
+    // Greedy can lose to the length order (on a few rows): keep whichever pads less.
+    let steps = |order: &[usize]| -> usize {
+        order
+            .chunks(LANES)
+            .map(|slice| {
+                (0..windows)
+                    .map(|k| {
+                        slice
+                            .iter()
+                            .map(|&r| counts[r * windows + k])
+                            .max()
+                            .unwrap_or(0) as usize
+                    })
+                    .sum::<usize>()
+            })
+            .sum()
+    };
+    let by_length = pool_order;
+    if steps(&order) <= steps(&by_length) {
+        order
+    } else {
+        by_length
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::init::{WeightDistribution, random_sparse};
+
+    /// k-steps of the windows layout with rows in `order`: per slice of 16 and window of
+    /// 31 columns, the most entries any of its rows has there (counted from the CSR).
+    fn padded_steps(w: &Csr, order: &[usize]) -> usize {
+        order
+            .chunks(LANES)
+            .map(|slice| {
+                (0..w.cols.div_ceil(WINDOW))
+                    .map(|window| {
+                        let inside = |c: &&u32| **c as usize / WINDOW == window;
+                        slice
+                            .iter()
+                            .map(|&r| {
+                                w.col_idx[w.row_ptr[r]..w.row_ptr[r + 1]]
+                                    .iter()
+                                    .filter(inside)
+                                    .count()
+                            })
+                            .max()
+                            .unwrap_or(0)
+                    })
+                    .sum::<usize>()
+            })
+            .sum()
+    }
+
+    #[test]
+    fn grouping_permutes_the_rows_and_saves_padding() {
+        for (n, density, least_saving) in [
+            (400, 0.05, 0.10),
+            (400, 0.1, 0.05),
+            (100, 0.1, 0.0),
+            (37, 0.3, 0.0),
+            (1000, 0.02, 0.0),
+        ] {
+            let w = random_sparse(
+                n,
+                n,
+                density,
+                &WeightDistribution::paper_recurrent(),
+                &mut crate::seeded_rng(n as u64),
+                &mut crate::seeded_rng(3),
+            );
+            let by_length = rows_by_decreasing_length(&w);
+            let grouped = grouped_rows(&w, by_length.clone());
+            let mut sorted = grouped.clone();
+            sorted.sort_unstable();
+            assert_eq!(
+                sorted,
+                (0..n).collect::<Vec<_>>(),
+                "a permutation of the rows"
+            );
+            let (before, after) = (padded_steps(&w, &by_length), padded_steps(&w, &grouped));
+            assert!(
+                after as f64 <= (1.0 - least_saving) * before as f64,
+                "n = {n}, density {density}: {after} k-steps against {before}"
+            );
+        }
+    }
+
+    #[test]
+    fn large_matrices_keep_the_length_order() {
+        let w = random_sparse(
+            5000,
+            5000,
+            0.001,
+            &WeightDistribution::paper_recurrent(),
+            &mut crate::seeded_rng(1),
+            &mut crate::seeded_rng(2),
+        );
+        let by_length = rows_by_decreasing_length(&w);
+        assert_eq!(grouped_rows(&w, by_length.clone()), by_length);
     }
 }
