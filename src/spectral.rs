@@ -45,7 +45,9 @@ pub enum SpectralMethod {
     Iterative {
         /// Relative residual `‖W y − θ y‖ / |θ|` at which the dominant Ritz pair is accepted.
         tolerance: f64,
-        /// Restarts before giving up with [`Error::NoConvergence`].
+        /// Restarts before giving up with [`Error::NoConvergence`] (also returned once
+        /// 100 restarts in a row have not lowered the residual: it has stalled at
+        /// rounding level, above a tolerance too small to reach).
         max_restarts: usize,
     },
 }
@@ -293,7 +295,8 @@ impl Default for ArnoldiOptions {
 ///
 /// # Errors
 /// [`Error::NoConvergence`] when the dominant Ritz pair's residual does not reach
-/// `tolerance` within `max_restarts` restarts (carrying the last relative residual);
+/// `tolerance` within `max_restarts` restarts (carrying the last relative residual), or
+/// has not decreased in 100 restarts in a row (carrying the smallest);
 /// [`Error::InvalidParameter`] for options that make no sense (`basis < 2`,
 /// `kept == 0` or `kept >= basis`, non-finite shift).
 pub(crate) fn arnoldi_radius<F: FnMut(&[f64], &mut [f64])>(
@@ -352,6 +355,7 @@ pub(crate) fn arnoldi<F: FnMut(&[f64], &mut [f64])>(
     let mut ks = KrylovSchur::new(n, m, options.shift);
     ks.start();
     let mut residual = f64::INFINITY;
+    let (mut best_residual, mut best_restart) = (f64::INFINITY, 0);
     let mut filled = 0;
     let mut products = 0;
     for restart in 0..options.max_restarts {
@@ -370,6 +374,16 @@ pub(crate) fn arnoldi<F: FnMut(&[f64], &mut [f64])>(
                 residual,
             });
         }
+        if residual < best_residual {
+            (best_residual, best_restart) = (residual, restart);
+        } else if restart - best_restart >= STALLED_RESTARTS {
+            // Stuck at rounding level: a tolerance below it is never reached.
+            return Err(Error::NoConvergence {
+                what: "spectral radius (restarted Arnoldi; the residual stopped decreasing)",
+                iterations: restart + 1,
+                residual: best_residual,
+            });
+        }
         filled = ks.restart(&ritz, &order, k);
     }
     Err(Error::NoConvergence {
@@ -378,6 +392,11 @@ pub(crate) fn arnoldi<F: FnMut(&[f64], &mut [f64])>(
         residual,
     })
 }
+
+/// Restarts in a row without a new smallest residual after which [`arnoldi`] stops: a
+/// converging run lowers it at nearly every restart; this many without means it has
+/// stalled at rounding level (so a tolerance below that could otherwise run for ever).
+const STALLED_RESTARTS: usize = 100;
 
 fn validate_options(o: &ArnoldiOptions) -> Result<()> {
     let invalid = |name, value: String, expected| {
@@ -728,6 +747,54 @@ mod tests {
             arnoldi_radius(200, mv, &opts),
             Err(Error::NoConvergence { iterations: 1, .. })
         ));
+    }
+
+    #[test]
+    fn an_unreachable_tolerance_stops_when_the_residual_stalls() {
+        // A cycle scaled by 0.9: all 100 eigenvalues on |λ| = 0.9, none dominant, so the
+        // residual stalls far above 1e-300. Without the stall check this ran for ever.
+        let cycle = |x: &[f64], y: &mut [f64]| {
+            for (i, yi) in y.iter_mut().enumerate() {
+                *yi = 0.9 * x[(i + 1) % 100];
+            }
+        };
+        let opts = ArnoldiOptions {
+            max_restarts: usize::MAX,
+            tolerance: 1e-300,
+            ..Default::default()
+        };
+        match arnoldi_radius(100, cycle, &opts) {
+            Err(Error::NoConvergence {
+                iterations,
+                residual,
+                what,
+            }) => {
+                assert!(what.contains("stopped decreasing"), "{what}");
+                assert!(
+                    iterations > STALLED_RESTARTS && iterations < 10_000,
+                    "{iterations}"
+                );
+                assert!(residual.is_finite() && residual > 1e-300, "{residual}");
+            }
+            other => panic!("expected NoConvergence, got {other:?}"),
+        }
+        // A matrix with a dominant eigenvalue still converges to a tight tolerance.
+        let a = random_dense(100, 4);
+        let mv = |x: &[f64], y: &mut [f64]| {
+            for i in 0..100 {
+                y[i] = (0..100).map(|j| a[i * 100 + j] * x[j]).sum();
+            }
+        };
+        let tight = ArnoldiOptions {
+            tolerance: 1e-14,
+            ..Default::default()
+        };
+        let radius = arnoldi_radius(100, mv, &tight).unwrap();
+        let exact = dense_radius(100, &a, 0.0).unwrap();
+        assert!(
+            (radius - exact).abs() <= 1e-10 * exact,
+            "{radius} vs {exact}"
+        );
     }
 
     #[test]

@@ -105,19 +105,25 @@ impl AbsorbingReward {
 ///
 /// Cost O(len · min(h, len)): the rewards past the end are summed in closed form.
 ///
-/// # Panics
-///
-/// If `out.len() != rewards.len()`.
+/// # Errors
+/// Before `out` is written: [`Error::DimensionMismatch`](crate::Error::DimensionMismatch)
+/// (what = `"returns"`) unless `out` has one slot per reward,
+/// [`Error::InvalidParameter`](crate::Error::InvalidParameter) for a discount outside
+/// [0, 1] (or NaN), [`Error::NotFinite`](crate::Error::NotFinite) for a NaN or infinite
+/// reward. Finite rewards whose discounted sum overflows give infinite returns: check
+/// them if that can happen.
 ///
 /// ```
 /// use resq::{fitted_q::h_step_returns, RewardExtension};
 /// let mut out = [0.0; 3];
 /// // Three steps of −1, then a crash: the −1 goes on for ever.
-/// h_step_returns(&[-1.0, -1.0, -1.0], RewardExtension::RepeatLast, 4, 1.0, &mut out);
+/// h_step_returns(&[-1.0, -1.0, -1.0], RewardExtension::RepeatLast, 4, 1.0, &mut out)?;
 /// assert_eq!(out, [-5.0, -5.0, -5.0]);
 /// // The same rewards ending at the goal (absorbing reward 0).
-/// h_step_returns(&[-1.0, -1.0, 0.0], RewardExtension::Zero, 4, 1.0, &mut out);
+/// h_step_returns(&[-1.0, -1.0, 0.0], RewardExtension::Zero, 4, 1.0, &mut out)?;
 /// assert_eq!(out, [-2.0, -1.0, 0.0]);
+/// assert!(h_step_returns(&[-1.0], RewardExtension::Zero, 4, 2.0, &mut out[..1]).is_err());
+/// # Ok::<(), resq::Error>(())
 /// ```
 pub fn h_step_returns(
     rewards: &[f64],
@@ -125,9 +131,19 @@ pub fn h_step_returns(
     horizon: usize,
     discount: f64,
     out: &mut [f64],
-) {
-    assert_eq!(rewards.len(), out.len(), "one return per reward");
-    let Some(&last) = rewards.last() else { return };
+) -> crate::Result<()> {
+    crate::error::check_len("returns", rewards.len(), out.len())?;
+    if !(0.0..=1.0).contains(&discount) {
+        return Err(crate::Error::InvalidParameter {
+            name: "discount",
+            value: discount.to_string(),
+            expected: "in [0, 1]",
+        });
+    }
+    crate::error::check_finite("rewards", rewards)?;
+    let Some(&last) = rewards.last() else {
+        return Ok(());
+    };
     let beyond = extension.value(last);
     let len = rewards.len();
     for (k, target) in out.iter_mut().enumerate() {
@@ -152,6 +168,7 @@ pub fn h_step_returns(
         }
         *target = sum;
     }
+    Ok(())
 }
 
 /// The samples of the episode in progress: every reward, and the states of the decisions
@@ -209,17 +226,17 @@ impl EpisodeBuffer {
         discount: f64,
     ) -> Result<()> {
         self.targets.resize(self.rewards.len(), 0.0);
-        h_step_returns(
+        let labelled = h_step_returns(
             &self.rewards,
             extension,
             horizon,
             discount,
             &mut self.targets,
         );
-        if let Err(e) = crate::error::check_finite(
+        if let Err(e) = labelled.and_then(|()| crate::error::check_finite(
             "h-step returns (the episode's rewards overflow when summed over the horizon; index = episode step)",
             &self.targets,
-        ) {
+        )) {
             self.clear();
             return Err(e);
         }
@@ -558,8 +575,42 @@ mod tests {
 
     fn returns(rewards: &[f64], ext: RewardExtension, h: usize, gamma: f64) -> Vec<f64> {
         let mut out = vec![0.0; rewards.len()];
-        h_step_returns(rewards, ext, h, gamma, &mut out);
+        h_step_returns(rewards, ext, h, gamma, &mut out).unwrap();
         out
+    }
+
+    #[test]
+    fn bad_returns_input_is_an_error_and_writes_nothing() {
+        use crate::Error;
+        let mut out = [7.0; 2];
+        let ext = RewardExtension::Zero;
+        assert!(matches!(
+            h_step_returns(&[-1.0; 3], ext, 4, 1.0, &mut out),
+            Err(Error::DimensionMismatch {
+                what: "returns",
+                expected: 3,
+                found: 2
+            })
+        ));
+        for discount in [2.0, -0.1, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                h_step_returns(&[-1.0; 2], ext, 4, discount, &mut out),
+                Err(Error::InvalidParameter {
+                    name: "discount",
+                    ..
+                })
+            ));
+        }
+        assert!(matches!(
+            h_step_returns(&[-1.0, f64::NAN], ext, 4, 1.0, &mut out),
+            Err(Error::NotFinite {
+                what: "rewards",
+                index: 1
+            })
+        ));
+        assert_eq!(out, [7.0; 2]);
+        // The ends of the range are valid.
+        assert_eq!(returns(&[-1.0, -1.0], ext, 4, 0.0), vec![-1.0, -1.0]);
     }
 
     #[test]
