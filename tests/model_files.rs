@@ -442,6 +442,17 @@ fn load_errors_are_typed_with_the_parser_error_as_source() {
         }
         other => panic!("{other:?}"),
     }
+    // An action encoding wider than the reservoir's inputs (it loaded, and failed only
+    // when the agent was evaluated).
+    let inputs = trained.reservoir().inputs();
+    let mut too_wide = to_value(&trained);
+    too_wide["config"]["actions"] = json!({ "OneHot": inputs + 1 });
+    match load::<TrainedAgent>(&too_wide) {
+        Err(Error::InvalidModel { what, field, .. }) => {
+            assert_eq!((what, field.as_str()), ("trained agent", "actions"))
+        }
+        other => panic!("{other:?}"),
+    }
 }
 
 fn too_large<T: std::fmt::Debug>(result: resq::Result<T>) -> u128 {

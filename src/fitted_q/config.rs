@@ -124,7 +124,7 @@ impl ActionEncoding {
 /// |---|---|---|---|
 /// | `reservoir` | [`ReservoirConfig::paper`] (n = 400, 10 inputs) | valid config | the critic's reservoir; `inputs` must be observation dim + action width |
 /// | `ridge` | λ = 1e-4, intercept, Cholesky with pseudo-inverse fallback | valid [`Ridge`] | how the readout is fitted (see below) |
-/// | `actions` | [`ActionEncoding::paper`] (−1, 0, +1) | ≥ 1 action | how actions enter the reservoir |
+/// | `actions` | [`ActionEncoding::paper`] (−1, 0, +1) | ≥ 1 action, at most `reservoir.inputs` wide | how actions enter the reservoir |
 /// | `epsilon` | [`EpsilonSchedule::paper`] | values in [0, 1] | exploration probability per decision |
 /// | `horizon` | 40 | ≥ 0 | h of the h-step return, eq. (4) (h + 1 rewards) |
 /// | `discount` | 1.0 | [0, 1] | γ of eq. (4) |
@@ -250,11 +250,23 @@ impl FittedQConfig {
     /// ```
     /// let bad = resq::FittedQConfig { discount: 1.5, ..Default::default() };
     /// assert!(matches!(bad.validate(), Err(resq::Error::InvalidParameter { name: "discount", .. })));
+    /// // Four one-hot action inputs do not fit a reservoir with three inputs.
+    /// let mut wide = resq::FittedQConfig { actions: resq::ActionEncoding::OneHot(4), ..Default::default() };
+    /// wide.reservoir.inputs = 3;
+    /// assert!(matches!(wide.validate(), Err(resq::Error::InvalidParameter { name: "actions", .. })));
     /// ```
     pub fn validate(&self) -> Result<()> {
         self.reservoir.validate()?;
         self.ridge.validate()?;
         self.actions.validate()?;
+        if self.actions.width() > self.reservoir.inputs {
+            // The encoded action is part of the reservoir's input.
+            return Err(Error::InvalidParameter {
+                name: "actions",
+                value: format!("an encoding {} wide", self.actions.width()),
+                expected: "at most reservoir.inputs wide (the action is part of the input)",
+            });
+        }
         self.critic.validate()?;
         if !(0.0..=1.0).contains(&self.discount) {
             return Err(Error::InvalidParameter {
