@@ -46,8 +46,9 @@ pub enum SpectralMethod {
         /// Relative residual `‖W y − θ y‖ / |θ|` at which the dominant Ritz pair is accepted.
         tolerance: f64,
         /// Restarts before giving up with [`Error::NoConvergence`] (also returned once
-        /// 100 restarts in a row have not lowered the residual: it has stalled at
-        /// rounding level, above a tolerance too small to reach).
+        /// 100 restarts in a row have not lowered the residual: it has stalled, at
+        /// rounding level or for want of a single dominant eigenvalue, above the
+        /// tolerance).
         max_restarts: usize,
     },
 }
@@ -377,7 +378,7 @@ pub(crate) fn arnoldi<F: FnMut(&[f64], &mut [f64])>(
         if residual < best_residual {
             (best_residual, best_restart) = (residual, restart);
         } else if restart - best_restart >= STALLED_RESTARTS {
-            // Stuck at rounding level: a tolerance below it is never reached.
+            // Stalled (rounding, or no single dominant eigenvalue): never reached.
             return Err(Error::NoConvergence {
                 what: "spectral radius (restarted Arnoldi; the residual stopped decreasing)",
                 iterations: restart + 1,
@@ -395,7 +396,8 @@ pub(crate) fn arnoldi<F: FnMut(&[f64], &mut [f64])>(
 
 /// Restarts in a row without a new smallest residual after which [`arnoldi`] stops: a
 /// converging run lowers it at nearly every restart; this many without means it has
-/// stalled at rounding level (so a tolerance below that could otherwise run for ever).
+/// stalled, at rounding level or because several eigenvalues share the largest modulus
+/// (a plain cycle), and a tolerance below the stall could otherwise run for ever.
 const STALLED_RESTARTS: usize = 100;
 
 fn validate_options(o: &ArnoldiOptions) -> Result<()> {

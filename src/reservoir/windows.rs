@@ -28,9 +28,10 @@ const BLOCK_COST: usize = 4;
 const SCALAR_STEP_COST: usize = 10;
 
 /// W in windows of 31 columns × slices of 16 rows (rows grouped by [`grouped_rows`] so
-/// that a slice's rows fill the same windows alike). For each window and slice, `steps` k-steps of 16 entry bytes: the column within
-/// the window in bits 0–4 (`vpermt2ps` reads only those), the sign bit set for a negative
-/// entry (sign-extended, it becomes the f32 sign bit to flip), or [`PAD`].
+/// that a slice's rows fill the same windows alike). For each window and slice, `steps`
+/// k-steps of 16 entry bytes: the column within the window in bits 0–4 (`vpermt2ps`
+/// reads only those), the sign bit set for a negative entry (sign-extended, it becomes
+/// the f32 sign bit to flip), or [`PAD`].
 #[derive(Debug, Clone)]
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) struct SignedWindows {
@@ -262,8 +263,7 @@ fn grouped_rows(w: &Csr, by_length: Vec<usize>) -> Vec<usize> {
     }
     let row_counts = |r: usize| &counts[r * windows..(r + 1) * windows];
     let candidates = (SEARCH / windows).clamp(1, 64);
-    let pool_order = by_length.clone();
-    let mut pool = std::collections::VecDeque::from(by_length);
+    let mut pool = std::collections::VecDeque::from(by_length.clone());
     let mut order = Vec::with_capacity(w.rows);
     let mut fullest = vec![0u8; windows];
     while let Some(seed) = pool.pop_front() {
@@ -310,7 +310,6 @@ fn grouped_rows(w: &Csr, by_length: Vec<usize>) -> Vec<usize> {
             })
             .sum()
     };
-    let by_length = pool_order;
     if steps(&order) <= steps(&by_length) {
         order
     } else {
