@@ -526,7 +526,8 @@ fn a_diverging_linear_critic_is_an_error_in_greedy_episodes_too() {
         "{err:?}"
     );
     // It used to return Ok with most states non-finite; every state recorded before the
-    // error is finite but one at most (the one the next decision rejected).
+    // error is finite but one at most (the one the next decision rejected): at most one
+    // state's 40 unit values.
     let non_finite = states.iter().filter(|v| !v.is_finite()).count();
     assert!(
         non_finite <= 40,

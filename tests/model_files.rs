@@ -657,7 +657,7 @@ fn online_learners_runs_and_batch_predictions_too_large_to_allocate_are_errors()
             ..
         })
     ));
-    // 2 000 units × 2⁴⁰ / 2 000 steps: the states do not fit.
+    // 2²⁶ steps × 2 000 units × 8 bytes ≈ 1.1 TB of states: they do not fit.
     let r = small_config(2_000, 1).build(&mut seeded_rng(1)).unwrap();
     let states = r.run(&vec![0.1; 1 << 26]);
     assert!(

@@ -104,7 +104,6 @@ mod private {
     impl Sealed for f64 {}
 }
 
-/// [`Error::InvalidParameter`] unless both sizes are at least 1.
 /// An online learner's row width: the features, plus the constant 1 with an intercept.
 fn augmented_dim(n_features: usize, fit_intercept: bool) -> Result<usize> {
     n_features
@@ -116,6 +115,7 @@ fn augmented_dim(n_features: usize, fit_intercept: bool) -> Result<usize> {
         })
 }
 
+/// [`Error::InvalidParameter`] unless both sizes are at least 1.
 fn check_sizes(n_features: usize, n_outputs: usize) -> Result<()> {
     for (name, value) in [("n_features", n_features), ("n_outputs", n_outputs)] {
         if value == 0 {
