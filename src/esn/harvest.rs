@@ -130,7 +130,7 @@ impl Esn {
                 .map_err(|e| Box::new((ordinal, block.locate(e, features))))
         };
         // A consumer whose parts run on rayon's pool needs this thread, if it is one of
-        // the pool's, to help the pool while the queue is full.
+        // the pool's, to help the pool while the queue is full and while it waits for the consumer.
         let cooperative = consumer.uses_rayon();
         // The consumer waits here until its thread takes it (or this thread does).
         let slot = std::sync::Mutex::new(Some(consumer));
@@ -158,6 +158,7 @@ impl Esn {
                     let produced =
                         self.produce(sequences, lanes, head, send, || recycled.try_recv().ok());
                     drop(to_consumer);
+                    help_pool_until_finished(&thread, cooperative);
                     let consumed = thread
                         .join()
                         .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
@@ -367,6 +368,23 @@ fn send_to<T>(queue: &mpsc::SyncSender<T>, mut item: T, cooperative: bool) -> bo
                     std::thread::yield_now();
                 }
             }
+        }
+    }
+}
+
+/// Returns once `thread` has finished. `cooperative`: meanwhile runs rayon's pending
+/// jobs, as [`send_to`] does. A plain join here hung: every thread of the pool a
+/// harvesting thread, each waiting for a consumer whose parts wait for the pool.
+fn help_pool_until_finished<T>(thread: &std::thread::ScopedJoinHandle<'_, T>, cooperative: bool) {
+    if !cooperative {
+        return;
+    }
+    while !thread.is_finished() {
+        match rayon::yield_now() {
+            Some(rayon::Yield::Executed) => {}
+            Some(rayon::Yield::Idle) => std::thread::yield_now(),
+            // Not one of the pool's threads: the pool does not need this one.
+            None => return,
         }
     }
 }

@@ -242,8 +242,10 @@ fn harvest_is_bit_identical_whatever_the_thread_count() {
 }
 
 /// Fits whose Gram parts run on rayon's global pool, started from every thread of that
-/// pool at once: the producers help the pool while their queues are full instead of
-/// blocking it (this hung before), and every fit equals one run alone.
+/// pool at once: the producers help the pool while their queues are full and while they
+/// wait for their consumers, instead of blocking it (each wait hung before: the second
+/// one in 2 of 6 runs on two cores, always on one), and every fit equals one run alone.
+/// `tests/fit_in_a_busy_pool.rs` makes the deadlock certain with a one-thread pool.
 #[test]
 fn parallel_fits_with_pooled_parts_finish_and_agree() {
     use rayon::prelude::*;
