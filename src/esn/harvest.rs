@@ -129,9 +129,10 @@ impl Esn {
                 .absorb(&block.features, block.targets)
                 .map_err(|e| Box::new((ordinal, block.locate(e, features))))
         };
-        // A consumer whose parts run on rayon's pool needs this thread, if it is one of
-        // the pool's, to help the pool while the queue is full and while it waits for the consumer.
-        let cooperative = consumer.uses_rayon();
+        // A consumer whose parts run on rayon's pool needs this thread, if it is one of a
+        // pool's, to help the pool while the queue is full and while it waits for the
+        // consumer. Any other thread blocks (spinning there would take a core from them).
+        let cooperative = consumer.uses_rayon() && rayon::current_thread_index().is_some();
         // The consumer waits here until its thread takes it (or this thread does).
         let slot = std::sync::Mutex::new(Some(consumer));
         let take = || slot.lock().ok().and_then(|mut c| c.take());
