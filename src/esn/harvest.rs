@@ -9,9 +9,11 @@ use rand::RngExt;
 use rayon::prelude::*;
 use std::sync::mpsc;
 
-/// Kept steps per harvested block: ≈ 0.4 MB of features at 400 units, so the few
-/// blocks in flight stay in cache (and cost few fresh pages).
-pub(super) const BLOCK_ROWS: usize = 128;
+/// Kept steps per harvested block: ≈ 0.2 MB of features at 400 units, so the few
+/// blocks in flight stay in cache (and cost few fresh pages). 64 rather than 128 cut
+/// the Mackey–Glass fit (3 000 steps, 401 features) by ≈ 10 %: less is left for the
+/// second thread after the harvest ends, and the blocks cross cores faster.
+pub(super) const BLOCK_ROWS: usize = 64;
 
 /// Sequences harvested side by side for a batch learner. A constant, not the thread
 /// count, because it fixes the order in which blocks are summed.
@@ -31,7 +33,7 @@ impl Esn {
     /// value fed back at step t is the target y(t−1) (teacher forcing). The first
     /// `washout` steps of each sequence are driven but not used.
     ///
-    /// **How.** The kept steps are harvested in blocks of 128 on the calling thread and
+    /// **How.** The kept steps are harvested in blocks of 64 on the calling thread and
     /// summed as they come, so the features are never stored whole (memory: O(F²) plus a
     /// few blocks). The calling thread sums the first rows of each block's Gram matrix
     /// itself, while the block is hot in its cache; a second thread sums the rest (split
@@ -257,9 +259,11 @@ impl Esn {
     /// Gram rows the harvesting thread sums itself: the share f of the Gram work that
     /// balances the two threads, harvest + f · Gram = (1 − f) · Gram, from a cost model
     /// of one kept step (≈ 0.16 ns per non-zero of W and W_in, 1.7 ns per unit, 3 ns
-    /// more per unit with training noise: its draw measured 2.8 ns) and of its share of the Gram matrix (F²/2
-    /// multiply-adds, ≈ 0.02 ns · F²). Sizes alone decide it, so the split never depends
-    /// on the machine's speed or the threads.
+    /// more per unit with training noise: its draw measured 2.8 ns) and of its share of
+    /// the Gram matrix (F²/2 multiply-adds, 0.017 ns · F²: set by measurement, as the
+    /// Mackey–Glass fit, 401 features, was fastest at 130–150 head rows and this gives
+    /// 145; 0.02 gave 172, 4–6 % slower). Sizes alone decide it, so the split never
+    /// depends on the machine's speed or the threads.
     pub(super) fn head_rows(&self) -> usize {
         let reservoir = &self.reservoir;
         let n = reservoir.units() as f64;
@@ -275,7 +279,7 @@ impl Esn {
         };
         let harvest = 0.16 * (reservoir.weights().nnz() + input_nnz) as f64 + per_unit * n;
         let features = self.config.features() as f64;
-        let gram = 0.02 * features * features;
+        let gram = 0.017 * features * features;
         let share = ((gram - harvest) / (2.0 * gram)).clamp(0.0, 0.5);
         (features * share.sqrt()).round() as usize
     }

@@ -279,7 +279,7 @@ fn parallel_fits_with_pooled_parts_finish_and_agree() {
 fn a_fit_whose_gram_is_split_between_threads_equals_the_hand_harvest() {
     let config = EsnConfig {
         reservoir: ReservoirConfig {
-            units: 200,
+            units: 300,
             inputs: 1,
             density: 0.05,
             ..EsnConfig::default().reservoir
@@ -294,17 +294,17 @@ fn a_fit_whose_gram_is_split_between_threads_equals_the_hand_harvest() {
     };
     let esn = config.build(&mut seeded_rng(6)).unwrap();
     let head = esn.head_rows();
-    assert!(head > 0 && head < 201, "{head}");
+    assert!(head > 0 && head < 301, "{head}");
     let data: Vec<(Vec<f64>, Vec<f64>)> = [700, 90, 300]
         .iter()
         .enumerate()
         .map(|(i, &len)| (signal(len, 1, 7 * i), signal(len, 1, 7 * i + 3)))
         .collect();
     let sequences: Vec<Sequence<'_>> = data.iter().map(|(u, y)| Sequence::new(u, y)).collect();
-    let mut expected = NormalEquations::new(201, 1).unwrap();
+    let mut expected = NormalEquations::new(301, 1).unwrap();
     for (u, y) in &data {
         let states = esn.reservoir().run(u).unwrap();
-        for (t, x) in states.chunks_exact(200).enumerate().skip(10) {
+        for (t, x) in states.chunks_exact(300).enumerate().skip(10) {
             let mut z = x.to_vec();
             z.push(u[t]);
             expected.add(&z, &y[t..=t]).unwrap();
