@@ -10,8 +10,10 @@ deploy=examples/tmaze_epuck/deploy
 cargo build --quiet --example tmaze_epuck
 bin=$PWD/target/debug/examples/tmaze_epuck
 work=$(mktemp -d "$PWD/target/slurm-ci.XXXXXX")
+# Bounded: a job array that never leaves the queue (a node that stays down) fails the
+# check instead of holding CI until its own limit.
 RESQ_BIN=$bin RESQ_OUT=$work/sharded RESQ_SWEEP_ARGS=--quick \
-    sbatch --wait --array=0-2 --cpus-per-task=1 --chdir="$work" "$deploy/sweep.sbatch"
+    timeout 900 sbatch --wait --array=0-2 --cpus-per-task=1 --chdir="$work" "$deploy/sweep.sbatch"
 "$bin" merge --out "$work/sharded"
 "$bin" sweep --quick --quiet --out "$work/single" >/dev/null
 "$bin" merge --out "$work/sharded" --same-as "$work/single"
