@@ -196,7 +196,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .iter()
         .map(|(truth, generated)| {
             let steps = valid_prediction_steps(generated, truth, 3, VALID_TIME_THRESHOLD)?;
-            Ok(lyapunov_times(steps, LORENZ_DT, LORENZ_LYAPUNOV_EXPONENT))
+            lyapunov_times(steps, LORENZ_DT, LORENZ_LYAPUNOV_EXPONENT)
         })
         .collect::<resq::Result<Vec<f64>>>()?;
     let first_run = runs.first();

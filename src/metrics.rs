@@ -390,17 +390,55 @@ pub fn valid_prediction_steps(
 
 /// Converts a number of steps to Lyapunov times: `steps · sample_spacing · λ_max`.
 ///
+/// # Errors
+/// [`Error::InvalidParameter`] naming `sample_spacing` or `lyapunov_exponent` unless it
+/// is finite and > 0 (a chaotic series has a positive largest exponent; a zero or
+/// negative one would turn any valid time into 0 or a negative number).
+///
 /// ```
-/// let t = resq::metrics::lyapunov_times(100, 0.02, resq::datasets::LORENZ_LYAPUNOV_EXPONENT);
+/// use resq::metrics::lyapunov_times;
+/// let t = lyapunov_times(100, 0.02, resq::datasets::LORENZ_LYAPUNOV_EXPONENT)?;
 /// assert!((t - 1.812).abs() < 1e-12);
+/// assert!(lyapunov_times(100, -0.02, 0.906).is_err());
+/// # Ok::<(), resq::Error>(())
 /// ```
-pub fn lyapunov_times(steps: usize, sample_spacing: f64, lyapunov_exponent: f64) -> f64 {
-    steps as f64 * sample_spacing * lyapunov_exponent
+pub fn lyapunov_times(steps: usize, sample_spacing: f64, lyapunov_exponent: f64) -> Result<f64> {
+    for (name, value) in [
+        ("sample_spacing", sample_spacing),
+        ("lyapunov_exponent", lyapunov_exponent),
+    ] {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(Error::InvalidParameter {
+                name,
+                value: value.to_string(),
+                expected: "finite and > 0",
+            });
+        }
+    }
+    Ok(steps as f64 * sample_spacing * lyapunov_exponent)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lyapunov_times_by_hand_and_bad_rates_rejected() {
+        // 250 steps of 0.01 time units at λ = 0.9: 2.5 time units, 2.25 Lyapunov times.
+        assert!((lyapunov_times(250, 0.01, 0.9).unwrap() - 2.25).abs() < 1e-12);
+        assert_eq!(lyapunov_times(0, 0.01, 0.9).unwrap(), 0.0);
+        for (spacing, exponent, name) in [
+            (0.0, 0.9, "sample_spacing"),
+            (f64::NAN, 0.9, "sample_spacing"),
+            (0.01, -0.9, "lyapunov_exponent"),
+            (0.01, f64::INFINITY, "lyapunov_exponent"),
+        ] {
+            match lyapunov_times(10, spacing, exponent) {
+                Err(Error::InvalidParameter { name: got, .. }) => assert_eq!(got, name),
+                other => panic!("{spacing}, {exponent}: {other:?}"),
+            }
+        }
+    }
 
     #[test]
     fn bad_inputs_are_typed_errors() {
