@@ -877,3 +877,41 @@ fn a_solve_that_overflows_names_lambda_or_the_solution() {
         Err(other) => panic!("expected NotFinite for the solution, got {other:?}"),
     }
 }
+
+/// A huge λ beside the unpenalized intercept is a badly scaled but well-posed system:
+/// the weights go to r/λ and the intercept to the targets' mean. It is solved by
+/// Cholesky (judged on its Jacobi-scaled pivots); the pseudo-inverse it fell back to
+/// dropped the intercept's direction and returned an intercept of ≈ 0 from λ ≈ 10¹⁰⁰ on.
+#[test]
+fn a_huge_lambda_leaves_the_intercept_at_the_target_mean() {
+    let (xs, ys) = problem(60, 3, 2, 0.1, 9);
+    let mut eq = NormalEquations::new(3, 2).unwrap();
+    eq.add_batch(&xs, &ys).unwrap();
+    // The means, summed independently of the accumulator.
+    let mean = |o: usize| ys.iter().skip(o).step_by(2).sum::<f64>() / 60.0;
+    for lambda in [1e100, 1e200, 1e300] {
+        let readout = eq
+            .solve(&Ridge {
+                lambda,
+                ..Ridge::default()
+            })
+            .unwrap();
+        let d = readout.diagnostics();
+        assert_eq!(d.solver_used, SolverUsed::Cholesky, "λ = {lambda:e}");
+        assert!(d.condition_estimate < 10.0, "{}", d.condition_estimate);
+        for o in 0..2 {
+            let b = readout.intercept()[o];
+            assert!((b - mean(o)).abs() <= 1e-12 * mean(o).abs(), "{b} vs {}", mean(o));
+        }
+        // Each weight is Σ x_i (y − ȳ) / λ to first order: far below 1/λ · 60 · 10.
+        assert!(readout.weights().iter().all(|w| w.abs() < 600.0 / lambda));
+    }
+    // A singular system is still diagnosed as one: a feature that copies another.
+    let mut copied = NormalEquations::new(2, 1).unwrap();
+    for t in 0..20 {
+        let x = (t as f64 * 0.7).sin();
+        copied.add(&[x, x], &[2.0 * x + 1.0]).unwrap();
+    }
+    let d = *copied.solve(&Ridge::least_squares()).unwrap().diagnostics();
+    assert_eq!((d.rank, d.solver_used), (2, SolverUsed::PseudoInverse));
+}

@@ -189,11 +189,18 @@ fn fill_lower(mut a: MatMut<'_, f64>, gram: impl Fn(usize, usize) -> f64, n: usi
 
 /// Cholesky factor (in place of the system) and solve, with `Par::Seq`. `None` if the matrix is not numerically
 /// positive definite: a non-positive pivot, or squared pivots spanning more than
-/// `1/(size·ε)` (the smallest is then indistinguishable from rounding noise).
-/// Returns the solution and the pivot-based condition estimate (a lower bound).
+/// `1/(size·ε)` (the smallest is then indistinguishable from rounding noise) both as
+/// they are and relative to their diagonal entries. The second measure is the pivots
+/// of the Jacobi-scaled system D A D (D = diag(a_ii)^−½), on whose condition Cholesky's
+/// accuracy depends (van der Sluis): a system that is only badly scaled, such as a huge
+/// λ beside the unpenalized intercept's entry, is solved, not sent to the
+/// pseudo-inverse, which would drop the intercept's direction as negligible.
+/// Returns the solution and the condition estimate of the measure that passed (the
+/// unscaled one if both did; a lower bound on the 2-norm condition number).
 fn cholesky_solve(mut l: MatMut<'_, f64>, b: &Mat<f64>) -> Option<(Mat<f64>, f64)> {
     use faer::linalg::cholesky::llt;
     let size = l.nrows();
+    let diagonal: Vec<f64> = (0..size).map(|i| l[(i, i)]).collect();
     let scratch = llt::factor::cholesky_in_place_scratch::<f64>(size, Par::Seq, Default::default());
     let mut mem = MemBuffer::new(scratch);
     llt::factor::cholesky_in_place(
@@ -204,14 +211,25 @@ fn cholesky_solve(mut l: MatMut<'_, f64>, b: &Mat<f64>) -> Option<(Mat<f64>, f64
         Default::default(),
     )
     .ok()?;
-    let (lo, hi) = (0..size).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
-        let d = l[(i, i)] * l[(i, i)];
-        (lo.min(d), hi.max(d))
-    });
-    let condition = hi / lo;
-    if !(condition.is_finite() && condition * (size as f64) * f64::EPSILON < 1.0) {
-        return None;
-    }
+    let spread = |pivot: &dyn Fn(usize) -> f64| {
+        let (lo, hi) = (0..size).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
+            let d = pivot(i);
+            (lo.min(d), hi.max(d))
+        });
+        hi / lo
+    };
+    let acceptable =
+        |condition: f64| condition.is_finite() && condition * (size as f64) * f64::EPSILON < 1.0;
+    let condition = spread(&|i| l[(i, i)] * l[(i, i)]);
+    let condition = if acceptable(condition) {
+        condition
+    } else {
+        let scaled = spread(&|i| l[(i, i)] * l[(i, i)] / diagonal[i]);
+        if !acceptable(scaled) {
+            return None;
+        }
+        scaled
+    };
     let mut x = b.clone();
     llt::solve::solve_in_place(l.as_ref(), x.as_mut(), Par::Seq, MemStack::new(&mut []));
     Some((x, condition))
@@ -342,7 +360,9 @@ pub struct FitDiagnostics {
     /// Numerical rank of the solved system (its full size after a successful Cholesky).
     pub rank: usize,
     /// Condition estimate of the solved system: the squared ratio of the extreme
-    /// Cholesky pivots (a lower bound on the 2-norm condition number) after Cholesky,
+    /// Cholesky pivots (a lower bound on the 2-norm condition number) after Cholesky
+    /// (of the Jacobi-scaled system when only that one is well conditioned: a badly
+    /// scaled but well-posed system, such as a huge λ beside the intercept),
     /// the exact eigenvalue ratio (∞ if singular) after the pseudo-inverse; 0 if not
     /// fitted.
     pub condition_estimate: f64,
