@@ -16,12 +16,16 @@ use crate::{Error, Result};
 #[non_exhaustive]
 pub enum Solver {
     /// Cholesky factorization (faer LLᵀ), O(n³/3). If the system is not numerically
-    /// positive definite (a non-positive pivot, or pivots spanning more than `1/(n·ε)`),
-    /// [`NormalEquations::solve`] returns [`Error::Singular`].
+    /// positive definite (a non-positive pivot, or squared pivots spanning more than
+    /// `1/(n·ε)` both as they are and relative to their diagonal entries, so that a
+    /// system that is only badly scaled is solved), [`NormalEquations::solve`] returns
+    /// [`Error::Singular`].
     Cholesky,
     /// Eigen-based pseudo-inverse of the symmetric system (the paper's eq. (8)), O(n³)
     /// with a larger constant (≈ 10× Cholesky): eigenvalues below `rcond · λ_max` are
-    /// treated as zero, giving the minimum-norm solution of the normal equations.
+    /// treated as zero, giving the minimum-norm solution of the normal equations. The
+    /// cutoff is relative to the largest eigenvalue, so with a huge λ it also drops the
+    /// unpenalized intercept's direction (intercept ≈ 0); the Cholesky solvers do not.
     PseudoInverse {
         /// Relative eigenvalue cutoff, in (0, 1).
         rcond: f64,
