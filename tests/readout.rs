@@ -901,7 +901,11 @@ fn a_huge_lambda_leaves_the_intercept_at_the_target_mean() {
         assert!(d.condition_estimate < 10.0, "{}", d.condition_estimate);
         for o in 0..2 {
             let b = readout.intercept()[o];
-            assert!((b - mean(o)).abs() <= 1e-12 * mean(o).abs(), "{b} vs {}", mean(o));
+            assert!(
+                (b - mean(o)).abs() <= 1e-12 * mean(o).abs(),
+                "{b} vs {}",
+                mean(o)
+            );
         }
         // Each weight is Σ x_i (y − ȳ) / λ to first order: far below 1/λ · 60 · 10.
         assert!(readout.weights().iter().all(|w| w.abs() < 600.0 / lambda));
