@@ -12,7 +12,7 @@ use std::sync::mpsc;
 /// Kept steps per harvested block: ≈ 0.2 MB of features at 400 units, so the few
 /// blocks in flight stay in cache (and cost few fresh pages). 64 rather than 128 cut
 /// the Mackey–Glass fit (3 000 steps, 401 features) by ≈ 10 %: less is left for the
-/// second thread after the harvest ends, and the blocks cross cores faster.
+/// second thread after the harvest ends (a fixed saving: at 10 000 steps they are level).
 pub(super) const BLOCK_ROWS: usize = 64;
 
 /// Sequences harvested side by side for a batch learner. A constant, not the thread
