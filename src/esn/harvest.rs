@@ -369,9 +369,7 @@ fn send_to<T>(queue: &mpsc::SyncSender<T>, mut item: T, cooperative: bool) -> bo
             Err(mpsc::TrySendError::Disconnected(_)) => return false,
             Err(mpsc::TrySendError::Full(back)) => {
                 item = back;
-                if rayon::yield_now() != Some(rayon::Yield::Executed) {
-                    std::thread::yield_now();
-                }
+                help_pool();
             }
         }
     }
@@ -381,16 +379,16 @@ fn send_to<T>(queue: &mpsc::SyncSender<T>, mut item: T, cooperative: bool) -> bo
 /// jobs, as [`send_to`] does. A plain join here hung: every thread of the pool a
 /// harvesting thread, each waiting for a consumer whose parts wait for the pool.
 fn help_pool_until_finished<T>(thread: &std::thread::ScopedJoinHandle<'_, T>, cooperative: bool) {
-    if !cooperative {
-        return;
+    while cooperative && !thread.is_finished() {
+        help_pool();
     }
-    while !thread.is_finished() {
-        match rayon::yield_now() {
-            Some(rayon::Yield::Executed) => {}
-            Some(rayon::Yield::Idle) => std::thread::yield_now(),
-            // Not one of the pool's threads: the pool does not need this one.
-            None => return,
-        }
+}
+
+/// Runs one of the pool's pending jobs on this thread (one of the pool's), or gives up
+/// its time slice if there is none.
+fn help_pool() {
+    if rayon::yield_now() != Some(rayon::Yield::Executed) {
+        std::thread::yield_now();
     }
 }
 
