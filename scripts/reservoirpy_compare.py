@@ -247,7 +247,7 @@ def main():
                        ours + r["warmup_steps"] * r["resq_warmup"],
                        theirs + r["warmup_steps"] * r["warmup"], "s")]
         for what, ours, theirs, unit in lines:
-            show = (lambda v: f"{1e6 * v:.2f} µs") if unit == "µs" else (lambda v: f"{v:.3f} s")
+            show = (lambda v: f"{1e6 * v:.3g} µs") if unit == "µs" else (lambda v: f"{v:.3g} s")
             print(f"| {task} | {what} | {show(ours)} | {show(theirs)} | {theirs / ours:.1f}× |")
 
 if __name__ == "__main__":
