@@ -89,14 +89,20 @@ fn updates(c: &mut Criterion) {
 }
 
 /// One reservoir step at n = 400 per topology: the cycle and the delay line (one
-/// non-zero per row) against the paper's random 10 % W on the same kernels.
+/// non-zero per row) against the paper's random 10 % W on the same kernels; tanh, and
+/// the linear units memory-capacity studies use on the cycle and the random W.
 fn topology_steps(c: &mut Criterion) {
-    use resq::{ReservoirConfig, Topology};
+    use resq::{Activation, ReservoirConfig, Topology};
     let mut group = c.benchmark_group("topology_step");
+    let cycle = Topology::SimpleCycle { weight: 0.9 };
     let topologies = [
-        ("random_10pct", Topology::RandomSparse),
-        ("simple_cycle", Topology::SimpleCycle { weight: 0.9 }),
-        ("delay_line", Topology::DelayLine { weight: 0.9 }),
+        ("random_10pct", Topology::RandomSparse, Activation::Tanh),
+        ("simple_cycle", cycle.clone(), Activation::Tanh),
+        (
+            "delay_line",
+            Topology::DelayLine { weight: 0.9 },
+            Activation::Tanh,
+        ),
         (
             "cycle_jumps_l10",
             Topology::CycleWithJumps {
@@ -104,14 +110,22 @@ fn topology_steps(c: &mut Criterion) {
                 jump_weight: 0.1,
                 jump: 10,
             },
+            Activation::Tanh,
         ),
-        ("orthogonal", Topology::Orthogonal),
+        ("orthogonal", Topology::Orthogonal, Activation::Tanh),
+        (
+            "random_10pct_linear",
+            Topology::RandomSparse,
+            Activation::Identity,
+        ),
+        ("simple_cycle_linear", cycle, Activation::Identity),
     ];
-    for (name, topology) in topologies {
+    for (name, topology, activation) in topologies {
         let reservoir = ReservoirConfig {
             units: N,
             inputs: 1,
             topology,
+            activation,
             ..ReservoirConfig::paper()
         }
         .build(&mut resq::seeded_rng(0))
