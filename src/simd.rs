@@ -65,13 +65,10 @@ macro_rules! simd_dispatch {
             #[cfg(target_arch = "x86_64")]
             {
                 use $crate::simd::{Avx2Fma, Avx512, Isa};
-                // The proof adds an argument to the caller's (which clippy judged).
-                #[allow(clippy::too_many_arguments)]
                 #[target_feature(enable = "avx2,fma")]
                 fn avx2(_proof: Avx2Fma, $($arg: $ty),*) $(-> $ret)? {
                     $portable($($arg),*)
                 }
-                #[allow(clippy::too_many_arguments)]
                 #[target_feature(enable = "avx512f,avx512dq,fma")]
                 fn avx512(_proof: Avx512, $($arg: $ty),*) $(-> $ret)? {
                     $portable($($arg),*)

@@ -743,24 +743,17 @@ fn add_column_blocks<const L: usize>(
     blocks.len() * L
 }
 
-simd_dispatch! {
-    /// `x ← (1 − α) x + α f(pre)`: the activation and the leak of a step in one pass.
-    /// Every activation is dispatched: on the baseline target `mul_add` is a software
-    /// routine (a linear step used to cost twice a tanh one).
-    pub(crate) fn activate_leak_in_place(
-        x: &mut [f64],
-        pre: &[f64],
-        alpha: f64,
-        activation: Activation,
-    ) => activate_leak_portable;
-}
-
-#[inline(always)]
-fn activate_leak_portable(x: &mut [f64], pre: &[f64], alpha: f64, activation: Activation) {
+/// `x ← (1 − α) x + α f(pre)`: the activation and the leak of a step in one pass.
+pub(crate) fn activate_leak_in_place(
+    x: &mut [f64],
+    pre: &[f64],
+    alpha: f64,
+    activation: Activation,
+) {
     match activation {
-        Activation::Tanh => leak_activated(x, pre, alpha, fast_tanh),
-        Activation::TanhExact => leak_activated(x, pre, alpha, f64::tanh),
-        Activation::Identity => leak_activated(x, pre, alpha, |v| v),
+        Activation::Tanh => tanh_leak(x, pre, alpha),
+        Activation::TanhExact => exact_tanh_leak(x, pre, alpha),
+        Activation::Identity => identity_leak(x, pre, alpha),
     }
 }
 
@@ -772,23 +765,38 @@ fn leak_activated(x: &mut [f64], pre: &[f64], alpha: f64, f: impl Fn(f64) -> f64
     }
 }
 
+#[inline(always)]
+fn tanh_leak_portable(x: &mut [f64], pre: &[f64], alpha: f64) {
+    leak_activated(x, pre, alpha, fast_tanh)
+}
+
 simd_dispatch! {
-    /// `out ← (1 − α) x + α f(shared + u · column)`: one candidate whose single varied
-    /// input has value `u`, in one pass (the same bits as adding the column, activating
-    /// and leaking).
-    pub(crate) fn candidate_with_column(
-        x: &[f64],
-        shared: &[f64],
-        column: &[f64],
-        u: f64,
-        alpha: f64,
-        activation: Activation,
-        out: &mut [f64],
-    ) => candidate_portable;
+    fn tanh_leak(x: &mut [f64], pre: &[f64], alpha: f64) => tanh_leak_portable;
+}
+
+// The other activations are dispatched too: on the baseline target `mul_add` is a
+// software routine, which made a linear step cost twice a tanh one.
+#[inline(always)]
+fn exact_tanh_leak_portable(x: &mut [f64], pre: &[f64], alpha: f64) {
+    leak_activated(x, pre, alpha, f64::tanh)
+}
+
+simd_dispatch! {
+    fn exact_tanh_leak(x: &mut [f64], pre: &[f64], alpha: f64) => exact_tanh_leak_portable;
 }
 
 #[inline(always)]
-fn candidate_portable(
+fn identity_leak_portable(x: &mut [f64], pre: &[f64], alpha: f64) {
+    leak_activated(x, pre, alpha, |v| v)
+}
+
+simd_dispatch! {
+    fn identity_leak(x: &mut [f64], pre: &[f64], alpha: f64) => identity_leak_portable;
+}
+
+/// `out ← (1 − α) x + α f(shared + u · column)`: one candidate whose single varied input
+/// has value `u`, in one pass (the same bits as adding the column, activating and leaking).
+pub(crate) fn candidate_with_column(
     x: &[f64],
     shared: &[f64],
     column: &[f64],
@@ -798,9 +806,9 @@ fn candidate_portable(
     out: &mut [f64],
 ) {
     match activation {
-        Activation::Tanh => candidate_activated(x, shared, column, u, alpha, out, fast_tanh),
-        Activation::TanhExact => candidate_activated(x, shared, column, u, alpha, out, f64::tanh),
-        Activation::Identity => candidate_activated(x, shared, column, u, alpha, out, |v| v),
+        Activation::Tanh => tanh_candidate(x, shared, column, u, alpha, out),
+        Activation::TanhExact => exact_tanh_candidate(x, shared, column, u, alpha, out),
+        Activation::Identity => identity_candidate(x, shared, column, u, alpha, out),
     }
 }
 
@@ -818,6 +826,75 @@ fn candidate_activated(
     for (((o, &xi), &s), &w) in out.iter_mut().zip(x).zip(shared).zip(column) {
         *o = alpha.mul_add(f(w.mul_add(u, s)), keep * xi);
     }
+}
+
+#[inline(always)]
+fn tanh_candidate_portable(
+    x: &[f64],
+    shared: &[f64],
+    column: &[f64],
+    u: f64,
+    alpha: f64,
+    out: &mut [f64],
+) {
+    candidate_activated(x, shared, column, u, alpha, out, fast_tanh)
+}
+
+simd_dispatch! {
+    fn tanh_candidate(
+        x: &[f64],
+        shared: &[f64],
+        column: &[f64],
+        u: f64,
+        alpha: f64,
+        out: &mut [f64],
+    ) => tanh_candidate_portable;
+}
+
+#[inline(always)]
+fn exact_tanh_candidate_portable(
+    x: &[f64],
+    shared: &[f64],
+    column: &[f64],
+    u: f64,
+    alpha: f64,
+    out: &mut [f64],
+) {
+    candidate_activated(x, shared, column, u, alpha, out, f64::tanh)
+}
+
+simd_dispatch! {
+    fn exact_tanh_candidate(
+        x: &[f64],
+        shared: &[f64],
+        column: &[f64],
+        u: f64,
+        alpha: f64,
+        out: &mut [f64],
+    ) => exact_tanh_candidate_portable;
+}
+
+#[inline(always)]
+fn identity_candidate_portable(
+    x: &[f64],
+    shared: &[f64],
+    column: &[f64],
+    u: f64,
+    alpha: f64,
+    out: &mut [f64],
+) {
+    candidate_activated(x, shared, column, u, alpha, out, |v| v)
+}
+
+simd_dispatch! {
+    fn identity_candidate(
+        x: &[f64],
+        shared: &[f64],
+        column: &[f64],
+        u: f64,
+        alpha: f64,
+        out: &mut [f64],
+    ) => identity_candidate_portable;
 }
 
 /// tanh(x) rounds to ±1 in f64 from |x| ≈ 19.06: clamping there changes nothing.
@@ -930,34 +1007,35 @@ mod tests {
         let base: Vec<f64> = (0..1001).map(|i| (i as f64 - 500.0) * 0.037).collect();
         let other: Vec<f64> = base.iter().map(|v| v.sin()).collect();
         let column: Vec<f64> = base.iter().map(|v| v.cos()).collect();
-        let mut c1 = vec![0.0; base.len()];
-        for activation in [
-            Activation::Tanh,
-            Activation::TanhExact,
-            Activation::Identity,
-        ] {
+        let (mut l1, mut l2) = (base.clone(), base.clone());
+        tanh_leak_portable(&mut l1, &other, 0.1);
+        activate_leak_in_place(&mut l2, &other, 0.1, Activation::Tanh);
+        assert_eq!(l1, l2);
+        let (mut c1, mut c2) = (vec![0.0; base.len()], vec![0.0; base.len()]);
+        tanh_candidate_portable(&base, &other, &column, -0.7, 0.1, &mut c1);
+        candidate_with_column(&base, &other, &column, -0.7, 0.1, Activation::Tanh, &mut c2);
+        assert_eq!(c1, c2);
+        type Reference = fn(f64) -> f64;
+        let others: [(Activation, Reference); 2] = [
+            (Activation::TanhExact, f64::tanh),
+            (Activation::Identity, |v| v),
+        ];
+        for (activation, f) in others {
             let (mut l1, mut l2) = (base.clone(), base.clone());
-            activate_leak_portable(&mut l1, &other, 0.1, activation);
+            leak_activated(&mut l1, &other, 0.1, f);
             activate_leak_in_place(&mut l2, &other, 0.1, activation);
             assert_eq!(l1, l2, "{activation:?}");
-            let mut c2 = vec![0.0; base.len()];
-            candidate_portable(&base, &other, &column, -0.7, 0.1, activation, &mut c1);
+            let (mut c1, mut c2) = (vec![0.0; base.len()], vec![0.0; base.len()]);
+            candidate_activated(&base, &other, &column, -0.7, 0.1, &mut c1, f);
             candidate_with_column(&base, &other, &column, -0.7, 0.1, activation, &mut c2);
             assert_eq!(c1, c2, "{activation:?}");
         }
         // The fused candidate equals adding the column, activating, then leaking.
         let mut pre = other.clone();
         axpy(&mut pre, -0.7, &column);
-        for activation in [
-            Activation::Tanh,
-            Activation::TanhExact,
-            Activation::Identity,
-        ] {
-            candidate_portable(&base, &other, &column, -0.7, 0.1, activation, &mut c1);
-            let mut stepped = base.clone();
-            activate_leak_portable(&mut stepped, &pre, 0.1, activation);
-            assert_eq!(stepped, c1, "{activation:?}");
-        }
+        let mut stepped = base.clone();
+        tanh_leak_portable(&mut stepped, &pre, 0.1);
+        assert_eq!(stepped, c1);
         let columns: Vec<f64> = (0..3 * base.len())
             .map(|i| (i as f64 * 0.01).sin())
             .collect();
