@@ -765,35 +765,6 @@ fn leak_activated(x: &mut [f64], pre: &[f64], alpha: f64, f: impl Fn(f64) -> f64
     }
 }
 
-#[inline(always)]
-fn tanh_leak_portable(x: &mut [f64], pre: &[f64], alpha: f64) {
-    leak_activated(x, pre, alpha, fast_tanh)
-}
-
-simd_dispatch! {
-    fn tanh_leak(x: &mut [f64], pre: &[f64], alpha: f64) => tanh_leak_portable;
-}
-
-// The other activations are dispatched too: on the baseline target `mul_add` is a
-// software routine, which made a linear step cost twice a tanh one.
-#[inline(always)]
-fn exact_tanh_leak_portable(x: &mut [f64], pre: &[f64], alpha: f64) {
-    leak_activated(x, pre, alpha, f64::tanh)
-}
-
-simd_dispatch! {
-    fn exact_tanh_leak(x: &mut [f64], pre: &[f64], alpha: f64) => exact_tanh_leak_portable;
-}
-
-#[inline(always)]
-fn identity_leak_portable(x: &mut [f64], pre: &[f64], alpha: f64) {
-    leak_activated(x, pre, alpha, |v| v)
-}
-
-simd_dispatch! {
-    fn identity_leak(x: &mut [f64], pre: &[f64], alpha: f64) => identity_leak_portable;
-}
-
 /// `out ← (1 − α) x + α f(shared + u · column)`: one candidate whose single varied input
 /// has value `u`, in one pass (the same bits as adding the column, activating and leaking).
 pub(crate) fn candidate_with_column(
@@ -828,74 +799,49 @@ fn candidate_activated(
     }
 }
 
-#[inline(always)]
-fn tanh_candidate_portable(
-    x: &[f64],
-    shared: &[f64],
-    column: &[f64],
-    u: f64,
-    alpha: f64,
-    out: &mut [f64],
-) {
-    candidate_activated(x, shared, column, u, alpha, out, fast_tanh)
+/// For one activation `f`: the leak and the candidate loops (`$leak_portable`,
+/// `$candidate_portable`) and their dispatched versions (`$leak`, `$candidate`). Every
+/// activation is dispatched: on the baseline target `mul_add` is a software routine
+/// (a linear step used to cost twice a tanh one).
+macro_rules! activation_kernels {
+    ($f:expr => $leak:ident, $leak_portable:ident, $candidate:ident, $candidate_portable:ident) => {
+        #[inline(always)]
+        fn $leak_portable(x: &mut [f64], pre: &[f64], alpha: f64) {
+            leak_activated(x, pre, alpha, $f)
+        }
+
+        simd_dispatch! {
+            fn $leak(x: &mut [f64], pre: &[f64], alpha: f64) => $leak_portable;
+        }
+
+        #[inline(always)]
+        fn $candidate_portable(
+            x: &[f64],
+            shared: &[f64],
+            column: &[f64],
+            u: f64,
+            alpha: f64,
+            out: &mut [f64],
+        ) {
+            candidate_activated(x, shared, column, u, alpha, out, $f)
+        }
+
+        simd_dispatch! {
+            fn $candidate(
+                x: &[f64],
+                shared: &[f64],
+                column: &[f64],
+                u: f64,
+                alpha: f64,
+                out: &mut [f64],
+            ) => $candidate_portable;
+        }
+    };
 }
 
-simd_dispatch! {
-    fn tanh_candidate(
-        x: &[f64],
-        shared: &[f64],
-        column: &[f64],
-        u: f64,
-        alpha: f64,
-        out: &mut [f64],
-    ) => tanh_candidate_portable;
-}
-
-#[inline(always)]
-fn exact_tanh_candidate_portable(
-    x: &[f64],
-    shared: &[f64],
-    column: &[f64],
-    u: f64,
-    alpha: f64,
-    out: &mut [f64],
-) {
-    candidate_activated(x, shared, column, u, alpha, out, f64::tanh)
-}
-
-simd_dispatch! {
-    fn exact_tanh_candidate(
-        x: &[f64],
-        shared: &[f64],
-        column: &[f64],
-        u: f64,
-        alpha: f64,
-        out: &mut [f64],
-    ) => exact_tanh_candidate_portable;
-}
-
-#[inline(always)]
-fn identity_candidate_portable(
-    x: &[f64],
-    shared: &[f64],
-    column: &[f64],
-    u: f64,
-    alpha: f64,
-    out: &mut [f64],
-) {
-    candidate_activated(x, shared, column, u, alpha, out, |v| v)
-}
-
-simd_dispatch! {
-    fn identity_candidate(
-        x: &[f64],
-        shared: &[f64],
-        column: &[f64],
-        u: f64,
-        alpha: f64,
-        out: &mut [f64],
-    ) => identity_candidate_portable;
-}
+activation_kernels!(fast_tanh => tanh_leak, tanh_leak_portable, tanh_candidate, tanh_candidate_portable);
+activation_kernels!(f64::tanh => exact_tanh_leak, exact_tanh_leak_portable, exact_tanh_candidate, exact_tanh_candidate_portable);
+activation_kernels!(|v| v => identity_leak, identity_leak_portable, identity_candidate, identity_candidate_portable);
 
 /// tanh(x) rounds to ±1 in f64 from |x| ≈ 19.06: clamping there changes nothing.
 const TANH_CLAMP: f64 = 20.0;
