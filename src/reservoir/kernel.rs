@@ -757,11 +757,26 @@ pub(crate) fn activate_leak_in_place(
     }
 }
 
+/// Values per unrolled chunk of the activation loops. A value-at-a-time tanh loop runs
+/// one dependent chain of ≈ 30 operations per vector, and the reorder buffer holds only a
+/// few of them: unrolled by 16, the tanh step at 400 units measured ≈ 5 % faster on AVX2
+/// (Zen 3; 8 and 32 were not faster). Each value gets the same operations: the same bits.
+const ACTIVATION_CHUNK: usize = 16;
+
 #[inline(always)]
 fn leak_activated(x: &mut [f64], pre: &[f64], alpha: f64, f: impl Fn(f64) -> f64) {
     let keep = 1.0 - alpha;
-    for (xi, &p) in x.iter_mut().zip(pre) {
-        *xi = alpha.mul_add(f(p), keep * *xi);
+    let n = x.len().min(pre.len());
+    let one = |xi: f64, p: f64| alpha.mul_add(f(p), keep * xi);
+    let (x_chunks, x_rest) = x[..n].as_chunks_mut::<ACTIVATION_CHUNK>();
+    let (pre_chunks, pre_rest) = pre[..n].as_chunks::<ACTIVATION_CHUNK>();
+    for (xs, ps) in x_chunks.iter_mut().zip(pre_chunks) {
+        for l in 0..ACTIVATION_CHUNK {
+            xs[l] = one(xs[l], ps[l]);
+        }
+    }
+    for (xi, &p) in x_rest.iter_mut().zip(pre_rest) {
+        *xi = one(*xi, p);
     }
 }
 
@@ -794,8 +809,25 @@ fn candidate_activated(
     f: impl Fn(f64) -> f64,
 ) {
     let keep = 1.0 - alpha;
-    for (((o, &xi), &s), &w) in out.iter_mut().zip(x).zip(shared).zip(column) {
-        *o = alpha.mul_add(f(w.mul_add(u, s)), keep * xi);
+    let n = out.len().min(x.len()).min(shared.len()).min(column.len());
+    let one = |xi: f64, s: f64, w: f64| alpha.mul_add(f(w.mul_add(u, s)), keep * xi);
+    let (out_chunks, out_rest) = out[..n].as_chunks_mut::<ACTIVATION_CHUNK>();
+    let (x_chunks, x_rest) = x[..n].as_chunks::<ACTIVATION_CHUNK>();
+    let (s_chunks, s_rest) = shared[..n].as_chunks::<ACTIVATION_CHUNK>();
+    let (w_chunks, w_rest) = column[..n].as_chunks::<ACTIVATION_CHUNK>();
+    let chunks = out_chunks
+        .iter_mut()
+        .zip(x_chunks)
+        .zip(s_chunks)
+        .zip(w_chunks);
+    for (((os, xs), ss), ws) in chunks {
+        for l in 0..ACTIVATION_CHUNK {
+            os[l] = one(xs[l], ss[l], ws[l]);
+        }
+    }
+    let rest = out_rest.iter_mut().zip(x_rest).zip(s_rest).zip(w_rest);
+    for (((o, &xi), &s), &w) in rest {
+        *o = one(xi, s, w);
     }
 }
 
@@ -1011,6 +1043,46 @@ mod tests {
         dense_portable_f64(&w, n, &x, &mut a);
         dense_product_f64(&w, n, &x, &mut b);
         assert_eq!(a, b);
+    }
+
+    /// The chunked loops give, value by value, the bits of the one-value formulas, for
+    /// lengths below, at and around multiples of the chunk (the rest loop included).
+    #[test]
+    fn chunked_activation_loops_give_the_one_value_bits() {
+        let alpha: f64 = 0.3;
+        for len in [0, 1, 15, 16, 17, 33, 400, 401] {
+            let x: Vec<f64> = (0..len).map(|i| (i as f64 * 0.71).sin()).collect();
+            let pre: Vec<f64> = (0..len).map(|i| (i as f64 - 20.0) * 0.43).collect();
+            let column: Vec<f64> = (0..len).map(|i| (i as f64 * 0.29).cos()).collect();
+            let leaked =
+                |f: fn(f64) -> f64, p: f64, xi: f64| alpha.mul_add(f(p), (1.0 - alpha) * xi);
+            type Reference = fn(f64) -> f64;
+            let activations: [(Activation, Reference); 3] = [
+                (Activation::Tanh, fast_tanh),
+                (Activation::TanhExact, f64::tanh),
+                (Activation::Identity, |v| v),
+            ];
+            for (activation, f) in activations {
+                let mut stepped = x.clone();
+                activate_leak_in_place(&mut stepped, &pre, alpha, activation);
+                let mut candidate = vec![f64::NAN; len];
+                candidate_with_column(&x, &pre, &column, -0.7, alpha, activation, &mut candidate);
+                for i in 0..len {
+                    let expected = leaked(f, pre[i], x[i]);
+                    assert_eq!(
+                        stepped[i].to_bits(),
+                        expected.to_bits(),
+                        "{activation:?} {len} {i}"
+                    );
+                    let expected = leaked(f, column[i].mul_add(-0.7, pre[i]), x[i]);
+                    assert_eq!(
+                        candidate[i].to_bits(),
+                        expected.to_bits(),
+                        "{activation:?} {len} {i}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
