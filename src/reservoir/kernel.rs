@@ -757,10 +757,10 @@ pub(crate) fn activate_leak_in_place(
     }
 }
 
-/// Values per unrolled chunk of the activation loops. A value-at-a-time tanh loop runs
-/// one dependent chain of ≈ 30 operations per vector, and the reorder buffer holds only a
-/// few of them: unrolled by 16, the tanh step at 400 units measured ≈ 5 % faster on AVX2
-/// (Zen 3; 8 and 32 were not faster). Each value gets the same operations: the same bits.
+/// Values per unrolled chunk of the activation loops: unrolled by 16, the tanh step at
+/// 400 units measured ≈ 5 % faster on AVX2 (Zen 3) than a value at a time; chunks of 8 or
+/// 32, or the tanh written operation by operation across a chunk, were not. Each value
+/// gets the same operations: the same bits.
 const ACTIVATION_CHUNK: usize = 16;
 
 #[inline(always)]
