@@ -940,6 +940,9 @@ mod tests {
     use super::*;
     use crate::simd::axpy;
 
+    /// A one-value activation the kernels are checked against.
+    type Reference = fn(f64) -> f64;
+
     /// Maximum absolute error of [`fast_tanh`] against `f64::tanh` over [−25, 25].
     const FAST_TANH_MAX_ABS_ERROR: f64 = 3.4e-16;
 
@@ -993,7 +996,6 @@ mod tests {
         tanh_candidate_portable(&base, &other, &column, -0.7, 0.1, &mut c1);
         candidate_with_column(&base, &other, &column, -0.7, 0.1, Activation::Tanh, &mut c2);
         assert_eq!(c1, c2);
-        type Reference = fn(f64) -> f64;
         let others: [(Activation, Reference); 2] = [
             (Activation::TanhExact, f64::tanh),
             (Activation::Identity, |v| v),
@@ -1050,18 +1052,16 @@ mod tests {
     #[test]
     fn chunked_activation_loops_give_the_one_value_bits() {
         let alpha: f64 = 0.3;
+        let leaked = |f: Reference, p: f64, xi: f64| alpha.mul_add(f(p), (1.0 - alpha) * xi);
+        let activations: [(Activation, Reference); 3] = [
+            (Activation::Tanh, fast_tanh),
+            (Activation::TanhExact, f64::tanh),
+            (Activation::Identity, |v| v),
+        ];
         for len in [0, 1, 15, 16, 17, 33, 400, 401] {
             let x: Vec<f64> = (0..len).map(|i| (i as f64 * 0.71).sin()).collect();
             let pre: Vec<f64> = (0..len).map(|i| (i as f64 - 20.0) * 0.43).collect();
             let column: Vec<f64> = (0..len).map(|i| (i as f64 * 0.29).cos()).collect();
-            let leaked =
-                |f: fn(f64) -> f64, p: f64, xi: f64| alpha.mul_add(f(p), (1.0 - alpha) * xi);
-            type Reference = fn(f64) -> f64;
-            let activations: [(Activation, Reference); 3] = [
-                (Activation::Tanh, fast_tanh),
-                (Activation::TanhExact, f64::tanh),
-                (Activation::Identity, |v| v),
-            ];
             for (activation, f) in activations {
                 let mut stepped = x.clone();
                 activate_leak_in_place(&mut stepped, &pre, alpha, activation);
