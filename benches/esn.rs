@@ -7,7 +7,9 @@
 //! lower triangle, with faer's triangular product on one thread, as `Esn::fit` sums it),
 //! and the two at once on two threads, as `Esn::fit` runs them. On two free
 //! cores the pair would take about as long as the slower one; on cores that share their
-//! execution units it takes up to their sum.
+//! execution units it takes up to their sum. `two_harvests_on_two_threads` tells the two
+//! cases apart: two copies of the same harvest at once take as long as one on free
+//! cores, and up to twice as long on vCPUs that take turns on one core.
 //!
 //! `cargo bench --bench esn -- --warm-up-time 1 --measurement-time 3`
 
@@ -141,6 +143,12 @@ fn overlap(c: &mut Criterion) {
     group.bench_function("both_on_two_threads", |b| {
         // rayon's pool threads are already running: no thread start is timed.
         b.iter(|| rayon::join(|| harvest(&mut x), || gram_product(black_box(&mut gram))))
+    });
+    // The host's diagnosis: as long as `harvest_256_steps` on free cores, up to twice it
+    // on vCPUs that take turns on one core (then no split of a fit can gain).
+    let mut x2 = reservoir.zero_state();
+    group.bench_function("two_harvests_on_two_threads", |b| {
+        b.iter(|| rayon::join(|| harvest(&mut x), || harvest(&mut x2)))
     });
     group.finish();
 }
