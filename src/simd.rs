@@ -9,8 +9,8 @@
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Avx2Fma(());
 
-/// Proof that this CPU has AVX-512F, AVX-512DQ and FMA: only [`Isa::detect`] makes one,
-/// after checking.
+/// Proof that this CPU has AVX-512F, AVX-512DQ and FMA (and AVX2 and F16C, which rustc's
+/// `avx512f` implies): only [`Isa::detect`] makes one, after checking.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Avx512(());
 
@@ -42,8 +42,12 @@ impl Isa {
         }
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("fma") {
+            // rustc's `avx512f` target feature implies AVX2, FMA and F16C: the proof
+            // checks them too, for a virtual CPU that reports AVX-512 without them.
             if std::arch::is_x86_feature_detected!("avx512f")
                 && std::arch::is_x86_feature_detected!("avx512dq")
+                && std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("f16c")
             {
                 return Self::Avx512(Avx512(()));
             }

@@ -212,7 +212,7 @@ pub(crate) fn single_magnitude(values: &[f64]) -> Option<f64> {
 /// Panics unless `w` is square with `row_ptr` running monotonically from 0 to nnz, as
 /// many columns as values, and every column `< n`: what the unchecked reads of the
 /// layouts built from it rely on.
-fn assert_well_formed(w: &Csr) {
+pub(super) fn assert_well_formed(w: &Csr) {
     let n = w.rows;
     assert!(
         w.cols == n
@@ -275,14 +275,15 @@ macro_rules! table_entry {
                 {
                     let mut acc = acc;
                     // SAFETY: this function's contract is i < table.len(); the asm reads
-                    // only that element and writes only `acc`.
+                    // only that element and writes only `acc`. No `preserves_flags`: the
+                    // add sets MXCSR's exception flags.
                     unsafe {
                         std::arch::asm!(
                             concat!($add, " {acc}, ", $width, " ptr [{table} + {i} * ", $bytes, "]"),
                             acc = inout(xmm_reg) acc,
                             table = in(reg) table.as_ptr(),
                             i = in(reg) i,
-                            options(pure, readonly, nostack, preserves_flags),
+                            options(pure, readonly, nostack),
                         );
                     }
                     acc
@@ -1235,5 +1236,26 @@ mod tests {
             values: vec![0.5],
         };
         SignedSlices::new(&w);
+    }
+
+    #[test]
+    fn the_windows_layout_refuses_rows_whose_columns_do_not_ascend() {
+        let crate::simd::Isa::Avx512(cpu) = crate::simd::Isa::detect() else {
+            eprintln!(
+                "no AVX-512 on this CPU (or portable forced): the windows layout is never built"
+            );
+            return;
+        };
+        // Row 0 holds column 1 twice: 32 such entries in one window would overflow its
+        // k-step count.
+        let w = Csr {
+            rows: 2,
+            cols: 2,
+            row_ptr: vec![0, 2, 2],
+            col_idx: vec![1, 1],
+            values: vec![0.5, 0.5],
+        };
+        let built = std::panic::catch_unwind(|| SignedWindows::without_cost_model(&w, cpu));
+        assert!(built.is_err());
     }
 }

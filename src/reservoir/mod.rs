@@ -515,7 +515,11 @@ fn effective_radius(w: &Csr, rho: f64, alpha: f64, method: SpectralMethod) -> Re
 /// by the config's [`SpectralMethod`] (the cost of a build's) and compared, and its stored
 /// effective radius is discarded and recomputed on first use. The checksum is over the
 /// parsed values, so text must be parsed exactly (serde_json's `float_roundtrip`, which
-/// resq enables).
+/// resq enables). It leaves out, on purpose, the fields a user may edit in a file: how
+/// the step is computed (`storage`, `precision`, `spectral`; storage and precision change
+/// the product's rounding, not the model) and how the stored W, W_in and b were drawn
+/// (`density`, `input_density`, the distributions, `topology`: they record the draw; the
+/// stored arrays are what runs, and loading checks those fields for validity only).
 ///
 /// ```
 /// use resq::{ReservoirConfig, seeded_rng};

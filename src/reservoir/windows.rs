@@ -8,7 +8,7 @@
 //! same f32 operations as the scalar loop, so the same bits (a running sum starts at +0
 //! and is never −0, so adding +0 changes nothing).
 
-use super::kernel::rows_by_decreasing_length;
+use super::kernel::{assert_well_formed, rows_by_decreasing_length};
 use crate::init::Csr;
 use crate::simd::{Avx512, Isa};
 
@@ -71,7 +71,18 @@ impl SignedWindows {
     }
 
     /// The layout for rows in `order`, or `None` once its modelled cost reaches `budget`.
+    ///
+    /// # Panics
+    /// If W is malformed or a row's columns do not strictly ascend (a window's k-steps
+    /// count on at most one entry per column; the callers validate W first).
     fn within(w: &Csr, order: Vec<usize>, budget: usize, cpu: Avx512) -> Option<Self> {
+        assert_well_formed(w);
+        assert!(
+            w.row_ptr
+                .windows(2)
+                .all(|p| w.col_idx[p[0]..p[1]].windows(2).all(|c| c[0] < c[1])),
+            "the windows layout needs strictly ascending columns in each row"
+        );
         let n = w.rows;
         let blocks = w.cols.div_ceil(WINDOW) * n.div_ceil(LANES);
         let mut cost = BLOCK_COST * blocks + STEP_COST * w.nnz().div_ceil(LANES);
@@ -218,13 +229,14 @@ impl SignedWindows {
                         _mm512_ternarylogic_epi32::<0x78>(_mm512_castps_si512(v), idx, sign_bit);
                     // acc + v with acc first, as the scalar loop's `addss`: the same
                     // operand order, so even NaN results keep the same bits.
-                    // SAFETY: one register add.
+                    // SAFETY: one register add (no `preserves_flags`: it sets MXCSR's
+                    // exception flags).
                     unsafe {
                         std::arch::asm!(
                             "vaddps {acc}, {acc}, {v}",
                             acc = inout(zmm_reg) acc,
                             v = in(zmm_reg) _mm512_castsi512_ps(v),
-                            options(pure, nomem, nostack, preserves_flags),
+                            options(pure, nomem, nostack),
                         );
                     }
                 }
