@@ -297,7 +297,7 @@ impl SubStreams {
 /// ```
 /// use resq::init::Csr;
 /// let m = Csr::new(2, 2, vec![0, 1, 2], vec![1, 0], vec![2.0, 3.0])?;
-/// assert_eq!(m.to_dense(), vec![0.0, 2.0, 3.0, 0.0]);
+/// assert_eq!(m.to_dense()?, vec![0.0, 2.0, 3.0, 0.0]);
 /// assert_eq!((m.rows(), m.cols(), m.row_ptr(), m.col_idx()), (2, 2, &[0, 1, 2][..], &[1, 0][..]));
 /// # Ok::<(), resq::Error>(())
 /// ```
@@ -451,24 +451,38 @@ impl Csr {
 
     /// The matrix as a dense row-major `rows × cols` vector. O(rows·cols).
     ///
-    /// # Panics
-    /// If `rows × cols` overflows `usize` (the allocation itself aborts, as any `Vec`'s,
-    /// if the memory is not there).
+    /// # Errors
+    /// [`Error::TooLarge`] if the `rows × cols` values cannot be allocated.
     ///
     /// ```
     /// let m = resq::init::Csr::new(1, 2, vec![0, 1], vec![1], vec![5.0])?;
-    /// assert_eq!(m.to_dense(), vec![0.0, 5.0]);
+    /// assert_eq!(m.to_dense()?, vec![0.0, 5.0]);
     /// # Ok::<(), resq::Error>(())
     /// ```
-    pub fn to_dense(&self) -> Vec<f64> {
-        let len = self.rows.checked_mul(self.cols);
-        let mut dense = vec![0.0; len.expect("Csr::to_dense: rows × cols overflows usize")];
+    pub fn to_dense(&self) -> Result<Vec<f64>> {
+        let mut dense = crate::memory::try_filled(
+            "dense matrix",
+            crate::memory::product(self.rows, self.cols),
+            0.0,
+        )?;
+        self.fill_dense(&mut dense);
+        Ok(dense)
+    }
+
+    /// [`to_dense`](Self::to_dense) where the memory was accounted for up front (a build's
+    /// budget): an allocation failure aborts, as any `Vec`'s.
+    pub(crate) fn to_dense_budgeted(&self) -> Vec<f64> {
+        let mut dense = vec![0.0; self.rows * self.cols];
+        self.fill_dense(&mut dense);
+        dense
+    }
+
+    fn fill_dense(&self, dense: &mut [f64]) {
         for r in 0..self.rows {
             for k in self.row_ptr[r]..self.row_ptr[r + 1] {
                 dense[r * self.cols + self.col_idx[k] as usize] = self.values[k];
             }
         }
-        dense
     }
 
     /// Checks the structure: lengths, `row_ptr` monotone from 0 to nnz, columns in bounds

@@ -39,6 +39,13 @@ pub(crate) fn try_with_capacity<T>(what: &'static str, count: u128) -> Result<Ve
     Ok(v)
 }
 
+/// Makes room in `v` for `count` values in all (its current ones included), fallibly.
+pub(crate) fn try_reserve_total<T>(v: &mut Vec<T>, what: &'static str, count: u128) -> Result<()> {
+    let len = checked_len::<T>(what, count)?;
+    v.try_reserve_exact(len.saturating_sub(v.len()))
+        .map_err(|_| too_large(what, bytes_of::<T>(count)))
+}
+
 /// `count` copies of `value`, reserved fallibly.
 pub(crate) fn try_filled<T: Clone>(what: &'static str, count: u128, value: T) -> Result<Vec<T>> {
     let mut v = try_with_capacity(what, count)?;

@@ -198,7 +198,7 @@ pub fn memory_capacity(
         // A singular fit (ridge 0 and states that ignore the input) or sums that overflow
         // give NaN here: an error, not a capacity.
         let r2 = squared_correlation(&predicted, target).ok_or(Error::NotFinite {
-            what: "memory-capacity fit (singular or overflowing least squares; index = the delay − 1: try ridge > 0 or a smaller amplitude)",
+            what: "memory-capacity fit (singular or overflowing least squares; index = the delay − 1: try ridge > 0)",
             index: k,
         })?;
         per_delay.push(r2);
@@ -238,12 +238,26 @@ fn validate(config: &MemoryCapacityConfig, units: usize, delays: usize) -> Resul
 }
 
 /// corr²(a, b); 0 when either is constant; `None` if a value or a sum is not finite.
+///
+/// Each series' deviations are scaled by a power of two (exact) that brings the largest
+/// near 1 before they are multiplied: corr² does not depend on scale, but unscaled
+/// products of tiny deviations underflow (a 1e-170 input's capacity came out 0) and of
+/// huge ones overflow.
 fn squared_correlation(a: &[f64], b: &[f64]) -> Option<f64> {
     let len = a.len() as f64;
     let (ma, mb) = (a.iter().sum::<f64>() / len, b.iter().sum::<f64>() / len);
+    if !(ma.is_finite() && mb.is_finite()) {
+        return None;
+    }
+    let (Some(scale_a), Some(scale_b)) = (unit_scale(a, ma), unit_scale(b, mb)) else {
+        return Some(0.0); // a constant series
+    };
     let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
     for (&x, &y) in a.iter().zip(b) {
-        let (dx, dy) = (x - ma, y - mb);
+        let (dx, dy) = (
+            (x - ma) * scale_a.0 * scale_a.1,
+            (y - mb) * scale_b.0 * scale_b.1,
+        );
         sab += dx * dy;
         saa += dx * dx;
         sbb += dy * dy;
@@ -251,12 +265,27 @@ fn squared_correlation(a: &[f64], b: &[f64]) -> Option<f64> {
     if !(sab.is_finite() && saa.is_finite() && sbb.is_finite()) {
         return None;
     }
-    let r2 = if saa == 0.0 || sbb == 0.0 {
-        0.0
-    } else {
-        sab * sab / (saa * sbb)
-    };
+    // The scaling is exact, so this is bit for bit the unscaled formula wherever that
+    // neither under- nor overflows.
+    let r2 = sab * sab / (saa * sbb);
     r2.is_finite().then(|| r2.min(1.0))
+}
+
+/// Powers of two (p, q) with `max |v − mean| · p · q` in [1, 2), or `None` if every
+/// deviation is 0. Two factors, applied one after the other, because a subnormal
+/// deviation needs more than 2¹⁰²³. A non-finite deviation gets (1, 1): the caller's
+/// sums report it.
+fn unit_scale(values: &[f64], mean: f64) -> Option<(f64, f64)> {
+    let largest = values.iter().fold(0.0f64, |m, &v| m.max((v - mean).abs()));
+    if largest == 0.0 {
+        return None;
+    }
+    if !largest.is_finite() {
+        return Some((1.0, 1.0));
+    }
+    let exponent = largest.log2().floor() as i32;
+    let half = -exponent / 2;
+    Some((2f64.powi(half), 2f64.powi(-exponent - half)))
 }
 
 #[cfg(test)]
@@ -334,6 +363,70 @@ mod tests {
                 "{result:?}"
             );
         }
+    }
+
+    #[test]
+    fn the_capacity_of_a_linear_reservoir_does_not_depend_on_the_amplitude() {
+        // Zero bias, f64 product: the states are linear in the input, so every amplitude
+        // must give the capacity of amplitude 1 (up to the rounding of the scaled input).
+        let r = ReservoirConfig {
+            units: 20,
+            inputs: 1,
+            leak_rate: 1.0,
+            activation: Activation::Identity,
+            topology: Topology::SimpleCycle { weight: 0.95 },
+            bias: crate::init::WeightDistribution::Uniform {
+                low: 0.0,
+                high: 0.0,
+            },
+            precision: crate::reservoir::ProductPrecision::F64,
+            ..ReservoirConfig::paper()
+        }
+        .build(&mut crate::seeded_rng(0))
+        .unwrap();
+        let at = |amplitude| {
+            let config = MemoryCapacityConfig {
+                amplitude,
+                ridge: 0.0,
+                train: 2_000,
+                test: 1_000,
+                ..MemoryCapacityConfig::default()
+            };
+            memory_capacity(&r, &config).unwrap().total
+        };
+        let reference = at(1.0);
+        assert!(reference > 15.0, "{reference}");
+        for amplitude in [1e-80, 1e-100, 1e-170, 1e-250, 1e100] {
+            let total = at(amplitude);
+            assert!(
+                (total - reference).abs() < 1e-6 * reference,
+                "{amplitude:e}: {total} vs {reference}"
+            );
+        }
+    }
+
+    #[test]
+    fn squared_correlations_of_tiny_and_huge_series_are_their_shapes() {
+        let a = [0.3, -1.2, 0.7, 2.0, -0.4];
+        let b = [0.1, -0.9, 1.1, 1.5, 0.2];
+        let reference = squared_correlation(&a, &b).unwrap();
+        for (sa, sb) in [
+            (1e-170, 1.0),
+            (1e-300, 1e-300),
+            (1e-320, 1e150),
+            (1e300, 1e-200),
+        ] {
+            let (x, y): (Vec<f64>, Vec<f64>) =
+                a.iter().zip(&b).map(|(p, q)| (p * sa, q * sb)).unzip();
+            let r2 = squared_correlation(&x, &y).unwrap_or_else(|| panic!("{sa:e} {sb:e}"));
+            // 1e-320 is subnormal: its scaled values keep about 10 bits.
+            let tolerance = if sa < 1e-307 { 1e-2 } else { 1e-12 };
+            assert!(
+                (r2 - reference).abs() < tolerance,
+                "{sa:e}, {sb:e}: {r2} vs {reference}"
+            );
+        }
+        assert_eq!(squared_correlation(&[0.1; 4], &b[..4]), Some(0.0));
     }
 
     #[test]

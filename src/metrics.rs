@@ -61,8 +61,24 @@ fn normalized(error: f64, scale: f64) -> Result<f64> {
     }
 }
 
-/// Sum of squared residuals and of squared deviations of the targets from their mean.
+/// Whether every target equals the first. Tested exactly: the rounded mean of equal
+/// values need not equal them ([0.1; 3] has mean 0.1 + 1.4e-17), so their computed
+/// variance would be a tiny positive number, not 0.
+fn constant(targets: &[f64]) -> bool {
+    targets.iter().all(|&y| y == targets[0])
+}
+
+/// Sum of squared residuals and of squared deviations of the targets from their mean
+/// (exactly 0 for [`constant`] targets).
 fn sums_of_squares(predictions: &[f64], targets: &[f64]) -> (f64, f64) {
+    if constant(targets) {
+        let res = predictions
+            .iter()
+            .zip(targets)
+            .map(|(p, t)| (p - t) * (p - t))
+            .sum();
+        return (res, 0.0);
+    }
     let mean = targets.iter().sum::<f64>() / targets.len() as f64;
     predictions
         .iter()
@@ -232,7 +248,12 @@ impl Normalization {
         check_targets(targets)?;
         let t = targets.len() as f64;
         let mean = targets.iter().sum::<f64>() / t;
-        let variance = || targets.iter().map(|y| (y - mean) * (y - mean)).sum::<f64>() / t;
+        let variance = || {
+            if constant(targets) {
+                return 0.0;
+            }
+            targets.iter().map(|y| (y - mean) * (y - mean)).sum::<f64>() / t
+        };
         let scale = match self {
             Normalization::Std => variance().sqrt(),
             Normalization::Variance => variance(),
@@ -393,7 +414,8 @@ pub fn valid_prediction_steps(
 /// # Errors
 /// [`Error::InvalidParameter`] naming `sample_spacing` or `lyapunov_exponent` unless it
 /// is finite and > 0 (a chaotic series has a positive largest exponent; a zero or
-/// negative one would turn any valid time into 0 or a negative number).
+/// negative one would turn any valid time into 0 or a negative number);
+/// [`Error::OutOfRange`] if the product overflows.
 ///
 /// ```
 /// use resq::metrics::lyapunov_times;
@@ -415,12 +437,71 @@ pub fn lyapunov_times(steps: usize, sample_spacing: f64, lyapunov_exponent: f64)
             });
         }
     }
-    Ok(steps as f64 * sample_spacing * lyapunov_exponent)
+    let times = steps as f64 * sample_spacing * lyapunov_exponent;
+    if times.is_finite() {
+        Ok(times)
+    } else {
+        Err(Error::OutOfRange {
+            what: "Lyapunov times (steps · sample_spacing · lyapunov_exponent overflows)",
+            index: 0,
+            value: sample_spacing * lyapunov_exponent,
+            limit: f64::MAX / (steps.max(1) as f64),
+        })
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn equal_targets_whose_mean_rounds_are_constant() {
+        // 0.1 · 3 / 3 rounds to 0.1 + 1.4e-17: their computed variance is not 0.
+        let (y, p) = ([0.1; 3], [0.2; 3]);
+        let constant = |r: Result<f64>| {
+            matches!(
+                r,
+                Err(Error::InvalidParameter {
+                    name: "targets",
+                    ..
+                })
+            )
+        };
+        assert!(constant(nrmse(&p, &y)), "{:?}", nrmse(&p, &y));
+        assert!(constant(r2(&p, &y)));
+        for n in [
+            Normalization::Std,
+            Normalization::Variance,
+            Normalization::Range,
+        ] {
+            assert!(constant(n.scale(&y)), "{n:?}");
+            assert!(constant(nrmse_with(&p, &y, n)), "{n:?}");
+        }
+        assert!((Normalization::Mean.scale(&y).unwrap() - 0.1).abs() < 1e-16);
+        assert!(matches!(
+            valid_prediction_steps(&p, &y, 1, 0.4),
+            Err(Error::InvalidParameter {
+                name: "targets",
+                ..
+            })
+        ));
+        // One target apart is not constant: its variance is tiny but real.
+        let near = [0.1, 0.1, 0.1 + 1e-15];
+        assert!(nrmse(&p, &near).unwrap() > 1e13);
+    }
+
+    #[test]
+    fn lyapunov_times_that_overflow_are_out_of_range() {
+        assert!(matches!(
+            lyapunov_times(10, 1e200, 1e200),
+            Err(Error::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            lyapunov_times(usize::MAX, 1e300, 1.0),
+            Err(Error::OutOfRange { .. })
+        ));
+        assert!((lyapunov_times(2, 1e150, 1e150).unwrap() / 2e300 - 1.0).abs() < 1e-15);
+    }
 
     #[test]
     fn lyapunov_times_by_hand_and_bad_rates_rejected() {

@@ -141,12 +141,20 @@ impl SpectralMethod {
 /// [`Error::DimensionMismatch`] if `a.len() != n²`; [`Error::NotFinite`] naming `shift`
 /// for a NaN or infinite shift; [`Error::OutOfRange`] if a diagonal entry plus the shift
 /// overflows; [`Error::NotFinite`] for a NaN or
-/// infinite entry; [`Error::NoConvergence`] if faer's QR algorithm fails.
+/// infinite entry; [`Error::NoConvergence`] if faer's QR algorithm fails;
+/// [`Error::OutOfRange`] if the radius itself exceeds f64's range.
+///
+/// A matrix whose largest entry (shift included) lies outside [1e-100, 1e100] is scaled
+/// by a power of two (exact) for the eigenvalue computation and the radius scaled back:
+/// unscaled, faer's iteration under- or overflows there (1e-300 entries gave radii 2–12×
+/// too large).
 ///
 /// ```
 /// let a = [0.5, 0.0, 0.0, -0.8];
 /// assert!((resq::spectral::dense_radius(2, &a, 0.0).unwrap() - 0.8).abs() < 1e-15);
 /// assert!((resq::spectral::dense_radius(2, &a, 1.0).unwrap() - 1.5).abs() < 1e-15);
+/// let tiny = [1e-300; 4]; // eigenvalues 2e-300 and 0
+/// assert!((resq::spectral::dense_radius(2, &tiny, 0.0).unwrap() / 2e-300 - 1.0).abs() < 1e-14);
 /// ```
 pub fn dense_radius(n: usize, a: &[f64], shift: f64) -> Result<f64> {
     // n² saturates: no slice has usize::MAX entries, so an overflowing n is a mismatch.
@@ -166,8 +174,53 @@ pub fn dense_radius(n: usize, a: &[f64], shift: f64) -> Result<f64> {
             limit: f64::MAX - shift.abs(),
         });
     }
-    let eig = real_eigenvalues(m.as_ref())?;
-    Ok(eig.iter().map(|z| z.norm()).fold(0.0, f64::max))
+    let magnitude = (0..n)
+        .flat_map(|j| (0..n).map(move |i| (i, j)))
+        .fold(0.0f64, |largest, (i, j)| largest.max(m[(i, j)].abs()));
+    let Some(power) = scaling_for(magnitude) else {
+        return Ok(largest_modulus(&real_eigenvalues(m.as_ref())?));
+    };
+    let scaled = faer::Mat::<f64>::from_fn(n, n, |i, j| m[(i, j)] * power);
+    unscaled_radius(
+        largest_modulus(&real_eigenvalues(scaled.as_ref())?),
+        power,
+        magnitude,
+    )
+}
+
+fn largest_modulus(values: &[c64]) -> f64 {
+    values.iter().map(|z| z.norm()).fold(0.0, f64::max)
+}
+
+/// The magnitudes within which eigenvalue computations run unscaled.
+const UNSCALED_MAGNITUDES: std::ops::RangeInclusive<f64> = 1e-100..=1e100;
+
+/// A power of two p that brings `magnitude · p` near 1, for a matrix whose largest
+/// entry is `magnitude`, when that is outside [`UNSCALED_MAGNITUDES`]; `None` inside (or
+/// for 0), where nothing is scaled and results keep their bits.
+pub(crate) fn scaling_for(magnitude: f64) -> Option<f64> {
+    if magnitude == 0.0 || UNSCALED_MAGNITUDES.contains(&magnitude) {
+        return None;
+    }
+    let exponent = magnitude.log2().floor().clamp(-1000.0, 1000.0) as i64;
+    // 2^(−exponent), a normal number for |exponent| ≤ 1000.
+    Some(f64::from_bits(((1023 - exponent) as u64) << 52))
+}
+
+/// The radius `radius` of a matrix scaled by `power`, back at the matrix's own scale:
+/// an error if that exceeds f64's range.
+pub(crate) fn unscaled_radius(radius: f64, power: f64, magnitude: f64) -> Result<f64> {
+    let unscaled = radius / power;
+    if unscaled.is_finite() {
+        Ok(unscaled)
+    } else {
+        Err(Error::OutOfRange {
+            what: "spectral radius (beyond f64's range; value = the largest entry)",
+            index: 0,
+            value: magnitude,
+            limit: f64::MAX,
+        })
+    }
 }
 
 fn real_eigenvalues(a: faer::MatRef<'_, f64>) -> Result<Vec<c64>> {
@@ -722,6 +775,47 @@ mod tests {
                 "n={n} shifted: {shifted} vs {exact_shifted}"
             );
         }
+    }
+
+    #[test]
+    fn extreme_magnitudes_give_the_radius_of_the_shape_times_the_scale() {
+        // The same shape at scale 1 (unscaled path) is the reference; each scale is a
+        // power of ten, so the scaled entries are rounded and the radii agree to a few ulp
+        // of the shape's conditioning, not exactly.
+        for (n, seed) in [(3, 4), (30, 5)] {
+            let shape = random_dense(n, seed);
+            let reference = dense_radius(n, &shape, 0.0).unwrap();
+            for scale in [1e-300, 1e-305, 1e-150, 1e-120, 1e120, 1e200, 1e300] {
+                let a: Vec<f64> = shape.iter().map(|v| v * scale).collect();
+                let radius = dense_radius(n, &a, 0.0).unwrap();
+                let relative = (radius / (reference * scale) - 1.0).abs();
+                assert!(
+                    relative < 1e-12,
+                    "n={n} scale {scale:e}: {radius:e} vs {:e}",
+                    reference * scale
+                );
+                // And with a shift of the same magnitude.
+                let shifted = dense_radius(n, &a, 0.5 * scale).unwrap();
+                let expected = dense_radius(n, &shape, 0.5).unwrap() * scale;
+                assert!(
+                    (shifted / expected - 1.0).abs() < 1e-12,
+                    "n={n} scale {scale:e} shifted"
+                );
+            }
+        }
+        // Subnormal entries: [[s, s], [s, s]] has eigenvalues 2s and 0.
+        let s = 4e-320;
+        let radius = dense_radius(2, &[s; 4], 0.0).unwrap();
+        assert!((radius / (2.0 * s) - 1.0).abs() < 1e-3, "{radius:e}"); // s has ~13 bits
+        // A radius near the top of f64's range (eigenvalues ±2^1020), and one beyond it.
+        let big = 2f64.powi(1020);
+        let edge = dense_radius(2, &[0.0, big, big, 0.0], 0.0).unwrap();
+        assert!((edge / big - 1.0).abs() < 1e-15, "{edge:e}");
+        let beyond = dense_radius(2, &[1e308; 4], 0.0).unwrap_err();
+        assert!(
+            matches!(beyond, Error::OutOfRange { value, .. } if value == 1e308),
+            "{beyond:?}"
+        );
     }
 
     #[test]

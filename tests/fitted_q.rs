@@ -452,6 +452,33 @@ fn inputs_come_from_the_environment_and_mismatched_actions_are_rejected() {
 }
 
 #[test]
+fn stepping_an_agent_in_an_environment_of_another_shape_is_refused() {
+    // Built for FixedLength (2 observations) and run in CuedTMaze (3): the maze would
+    // write its third observation past the agent's buffer.
+    let mut fixed = FixedLength::new(10);
+    let mut agent = FittedQ::new(small_config(3), &fixed).unwrap();
+    agent.run(&mut fixed, 25, &mut ()).unwrap();
+    let mut maze = CuedTMaze::new(4);
+    for outcome in [
+        agent.step(&mut maze, &mut ()).map(|_| ()),
+        agent.run(&mut maze, 10, &mut ()).map(|_| ()),
+    ] {
+        match outcome {
+            Err(Error::DimensionMismatch {
+                expected: 4,
+                found: 3,
+                ..
+            }) => {}
+            other => panic!("{other:?}"),
+        }
+    }
+    assert_eq!(agent.decisions(), 25);
+    // The agent still runs in its own environment.
+    agent.run(&mut fixed, 5, &mut ()).unwrap();
+    assert_eq!(agent.decisions(), 30);
+}
+
+#[test]
 fn trained_agent_round_trips_through_json_and_rejects_tampering() {
     let mut env = CuedTMaze::new(4);
     let mut agent = FittedQ::new(small_config(4), &env).unwrap();

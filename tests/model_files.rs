@@ -408,6 +408,46 @@ fn every_model_type_round_trips_through_a_file() {
 }
 
 #[test]
+fn model_files_with_a_field_this_version_does_not_know_are_rejected() {
+    // A field a newer version may give meaning to is not silently dropped.
+    let with_extra = |mut file: Value| {
+        file.as_object_mut()
+            .unwrap()
+            .insert("surprise".into(), json!(1));
+        file
+    };
+    let unknown = |message: String| assert!(message.contains("surprise"), "{message}");
+    let readout = Readout::new(vec![1.0, -2.5], vec![0.25]).unwrap();
+    let esn = resq::EsnConfig {
+        reservoir: small_config(20, 1),
+        ..resq::EsnConfig::default()
+    }
+    .build(&mut seeded_rng(1))
+    .unwrap();
+    let (trained, _) = trained_agent();
+    unknown(format!(
+        "{:?}",
+        load::<Reservoir>(&with_extra(to_value(&small_reservoir()))).unwrap_err()
+    ));
+    unknown(format!(
+        "{:?}",
+        load::<Readout>(&with_extra(to_value(&readout))).unwrap_err()
+    ));
+    unknown(format!(
+        "{:?}",
+        load::<resq::Esn>(&with_extra(to_value(&esn))).unwrap_err()
+    ));
+    let agent = serde_json::to_value(&trained).unwrap();
+    unknown(format!(
+        "{:?}",
+        load::<TrainedAgent>(&with_extra(agent)).unwrap_err()
+    ));
+    // Without the extra field each loads.
+    assert!(load::<Readout>(&to_value(&readout)).is_ok());
+    assert!(load::<resq::Esn>(&to_value(&esn)).is_ok());
+}
+
+#[test]
 fn load_errors_are_typed_with_the_parser_error_as_source() {
     assert_eq!(
         rejected_field(io::from_json_str::<Reservoir>("{\"config\": 3")),

@@ -7,7 +7,7 @@ use resq::{Activation, ReservoirConfig, WeightDistribution, WeightStorage, seede
 /// Eq. (5) from the public weights, dense, in f64 with `f64::tanh`.
 fn reference_states(r: &resq::Reservoir, inputs: &[f64]) -> Vec<f64> {
     let (n, m) = (r.units(), r.inputs());
-    let (w, w_in, b) = (r.weights_dense(), r.input_weights(), r.bias());
+    let (w, w_in, b) = (r.weights_dense().unwrap(), r.input_weights(), r.bias());
     let alpha = r.config().leak_rate;
     let mut x = vec![0.0; n];
     let mut states = Vec::new();
@@ -62,7 +62,10 @@ fn the_f64_product_follows_the_f64_reference_on_every_layout() {
         let f32_product = config(ProductPrecision::F32)
             .build(&mut seeded_rng(4))
             .unwrap();
-        assert_eq!(f64_product.weights_dense(), f32_product.weights_dense());
+        assert_eq!(
+            f64_product.weights_dense().unwrap(),
+            f32_product.weights_dense().unwrap()
+        );
         let reference = reference_states(&f64_product, &inputs);
         let with_f64 = max_difference(&f64_product.run(&inputs).unwrap(), &reference);
         let with_f32 = max_difference(&f32_product.run(&inputs).unwrap(), &reference);

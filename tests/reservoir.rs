@@ -26,7 +26,7 @@ fn small(units: usize, inputs: usize) -> ReservoirConfig {
 /// Plain f64 eq. (5) from the public weights, with `f64::tanh`.
 fn reference_run(r: &Reservoir, inputs: &[f64]) -> Vec<f64> {
     let (n, m, alpha) = (r.units(), r.inputs(), r.config().leak_rate);
-    let (w, w_in, b) = (r.weights_dense(), r.input_weights(), r.bias());
+    let (w, w_in, b) = (r.weights_dense().unwrap(), r.input_weights(), r.bias());
     let mut x = vec![0.0; n];
     let mut out = Vec::new();
     for u in inputs.chunks(m) {
@@ -83,7 +83,7 @@ fn one_unit_matches_hand_computed_eq5() {
             ..ReservoirConfig::paper()
         };
         let r = config.build(&mut seeded_rng(0)).unwrap();
-        assert_eq!(r.weights_dense(), vec![0.5]);
+        assert_eq!(r.weights_dense().unwrap(), vec![0.5]);
         let states = r.run(&[1.0, -0.5, 0.0]).unwrap();
         // x1 = ½ tanh(2.1); x2 = ½ x1 + ½ tanh(½ x1 − 1 + 0.1); x3 = ½ x2 + ½ tanh(½ x2 + 0.1)
         let expected = [
@@ -205,7 +205,30 @@ fn step_and_run_agree_and_runs_are_reproducible() {
 }
 
 fn dense_rho(r: &Reservoir) -> f64 {
-    spectral::dense_radius(r.units(), &r.weights_dense(), 0.0).unwrap()
+    spectral::dense_radius(r.units(), &r.weights_dense().unwrap(), 0.0).unwrap()
+}
+
+#[test]
+fn weights_of_extreme_magnitude_are_rescaled_to_the_target_radius() {
+    // 30 units: dense eigenvalues; 200: the iterative radius. A W drawn at 1e-300 (or
+    // 1e300) has the shape of one drawn at 1: its rescaled radius must be the target.
+    for units in [30, 200] {
+        for std_dev in [1e-300, 1e-305, 1e250] {
+            let r = ReservoirConfig {
+                density: 0.3,
+                weights: WeightDistribution::Normal { mean: 0.0, std_dev },
+                ..small(units, 1)
+            }
+            .build(&mut seeded_rng(0))
+            .unwrap();
+            let rho = dense_rho(&r);
+            assert!(
+                (rho - 0.9).abs() <= 1e-9,
+                "n={units} σ={std_dev:e}: dense ρ = {rho}"
+            );
+            assert!((r.spectral_radius() - 0.9).abs() <= 1e-12);
+        }
+    }
 }
 
 #[test]
@@ -239,6 +262,7 @@ fn spectral_radius_is_the_target_within_1e_9_against_dense_eigenvalues() {
         let alpha = r.config().leak_rate;
         let leaky: Vec<f64> = r
             .weights_dense()
+            .unwrap()
             .iter()
             .enumerate()
             .map(|(k, w)| {
@@ -372,6 +396,30 @@ fn density_and_values_match_the_configuration() {
 }
 
 #[test]
+fn buffers_too_large_to_allocate_are_errors_not_aborts() {
+    // 16 million candidates of 1 000 units: 128 GB of states (the slice itself: 128 MB).
+    let r = small(1_000, 1).build(&mut seeded_rng(0)).unwrap();
+    let alternatives = vec![0.5; 16_000_000];
+    let mut out = Candidates::new();
+    match r.candidates(&r.zero_state(), &[0.0], &[0], &alternatives, &mut out) {
+        Err(Error::TooLarge {
+            what: "candidate states",
+            requested_bytes,
+        }) => {
+            assert_eq!(requested_bytes, 16_000_000 * 1_000 * 8)
+        }
+        other => panic!("{other:?}"),
+    }
+    // The same call with a few candidates still works on the same `out`.
+    r.candidates(&r.zero_state(), &[0.0], &[0], &[0.5, -0.5], &mut out)
+        .unwrap();
+    assert_eq!(out.len(), 2);
+    // A dense copy of an empty 200 000 × 200 000 matrix: 320 GB.
+    let empty = resq::init::Csr::new(200_000, 200_000, vec![0; 200_001], vec![], vec![]).unwrap();
+    assert!(matches!(empty.to_dense(), Err(Error::TooLarge { .. })));
+}
+
+#[test]
 fn candidates_equal_separate_steps() {
     let r = small(200, 10).build(&mut seeded_rng(9)).unwrap();
     let mut x = r.zero_state();
@@ -417,7 +465,7 @@ fn relabelled_units_follow_the_original_dynamics_permuted() {
     order.extend((0..n).filter(|&i| reached(r.input_weights(), i)));
     assert!(unreached > 0 && unreached < n);
     assert!((0..n).all(|i| reached(g.input_weights(), i) == (i >= unreached)));
-    let (w, wg) = (r.weights_dense(), g.weights_dense());
+    let (w, wg) = (r.weights_dense().unwrap(), g.weights_dense().unwrap());
     for (i, &oi) in order.iter().enumerate() {
         assert_eq!(g.bias()[i], r.bias()[oi]);
         assert_eq!(
@@ -787,7 +835,7 @@ fn same_seed_same_reservoir_and_streams_are_independent() {
     let config = small(100, 5);
     let a = config.build(&mut seeded_rng(42)).unwrap();
     let b = config.build(&mut seeded_rng(42)).unwrap();
-    assert_eq!(a.weights_dense(), b.weights_dense());
+    assert_eq!(a.weights_dense().unwrap(), b.weights_dense().unwrap());
     assert_eq!(a.input_weights(), b.input_weights());
     assert_eq!(a.bias(), b.bias());
     let c = config.build(&mut seeded_rng(43)).unwrap();
@@ -802,7 +850,7 @@ fn same_seed_same_reservoir_and_streams_are_independent() {
     .unwrap();
     assert_eq!(a.input_weights(), d.input_weights());
     assert_eq!(a.bias(), d.bias());
-    assert_ne!(a.weights_dense(), d.weights_dense());
+    assert_ne!(a.weights_dense().unwrap(), d.weights_dense().unwrap());
 }
 
 #[test]
@@ -870,7 +918,7 @@ mod serde_tests {
         let back: Reservoir = serde_json::from_value(json).unwrap();
         let inputs = bounded_inputs(50, 3, 4);
         assert_eq!(r.run(&inputs).unwrap(), back.run(&inputs).unwrap());
-        assert_eq!(r.weights_dense(), back.weights_dense());
+        assert_eq!(r.weights_dense().unwrap(), back.weights_dense().unwrap());
         assert_eq!(r.spectral_radius(), back.spectral_radius());
         assert_eq!(r.config(), back.config());
         let config: ReservoirConfig =
@@ -1018,7 +1066,7 @@ fn huge_but_finite_recurrent_weights_are_rescaled_like_any_other() {
     let a = huge.build(&mut seeded_rng(4)).unwrap();
     let b = small(60, 2).build(&mut seeded_rng(4)).unwrap();
     assert!((a.spectral_radius() - 0.9).abs() < 1e-9);
-    assert_eq!(a.weights_dense(), b.weights_dense());
+    assert_eq!(a.weights_dense().unwrap(), b.weights_dense().unwrap());
 }
 
 #[test]

@@ -7,6 +7,7 @@ use crate::{Error, Readout, Reservoir};
 /// The stored form: the configuration, the reservoir and the readout (each of which
 /// validates itself), checked against each other on load.
 #[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub(super) struct EsnData {
     // Validated by `Esn::from_parts`, whose errors name the model.
     #[serde(with = "EsnConfig")]

@@ -316,6 +316,8 @@ impl FittedQ {
     ///
     /// # Errors
     ///
+    /// [`Error::DimensionMismatch`](crate::Error::DimensionMismatch) before anything
+    /// changes if `env`'s observation dimension or action count is not the agent's.
     /// Environment errors and non-finite observations or rewards: the decision did not
     /// happen, the episode in progress is abandoned and its samples dropped; the next call
     /// starts a new one. Solver errors of a refit due after this decision: the decision
@@ -334,6 +336,9 @@ impl FittedQ {
         env: &mut E,
         observer: &mut O,
     ) -> Result<(DecisionReport, ControlFlow<()>)> {
+        // An environment other than the agent's shape would write past the observation
+        // buffer (or act out of range): refused before anything changes.
+        check_env_fits(&self.reservoir, &self.config.actions, env)?;
         let (report, mut flow) = match self.act(env, observer) {
             Ok(done) => done,
             Err(e) => {

@@ -323,6 +323,7 @@ pub struct TrainedAgent {
 
 #[cfg(feature = "serde")]
 #[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 struct TrainedAgentData {
     // Validated by `TrainedAgent::new`, whose errors name the agent.
     #[serde(deserialize_with = "FittedQConfig::deserialize")]

@@ -110,7 +110,7 @@ impl AbsorbingReward {
 /// (what = `"returns"`) unless `out` has one slot per reward,
 /// [`Error::InvalidParameter`](crate::Error::InvalidParameter) for a discount outside
 /// [0, 1] (or NaN), [`Error::NotFinite`](crate::Error::NotFinite) for a NaN or infinite
-/// reward. Finite rewards whose discounted sum overflows give infinite returns: check
+/// reward or [`RewardExtension::Constant`]. Finite rewards whose discounted sum overflows give infinite returns: check
 /// them if that can happen.
 ///
 /// ```
@@ -141,6 +141,9 @@ pub fn h_step_returns(
         });
     }
     crate::error::check_finite("rewards", rewards)?;
+    if let RewardExtension::Constant(r) = extension {
+        crate::error::check_finite("extension (constant reward)", &[r])?;
+    }
     let Some(&last) = rewards.last() else {
         return Ok(());
     };
@@ -608,6 +611,21 @@ mod tests {
                 index: 1
             })
         ));
+        for constant in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(matches!(
+                h_step_returns(
+                    &[1.0, 2.0],
+                    RewardExtension::Constant(constant),
+                    3,
+                    0.9,
+                    &mut out
+                ),
+                Err(Error::NotFinite {
+                    what: "extension (constant reward)",
+                    index: 0
+                })
+            ));
+        }
         assert_eq!(out, [7.0; 2]);
         // The ends of the range are valid.
         assert_eq!(returns(&[-1.0, -1.0], ext, 4, 0.0), vec![-1.0, -1.0]);

@@ -42,6 +42,7 @@ impl PartialEq for Readout {
 
 #[cfg(feature = "serde")]
 #[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 struct ReadoutMirror {
     n_features: usize,
     weights: Vec<f64>,

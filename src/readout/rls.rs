@@ -142,7 +142,7 @@ impl Rls {
     ///
     /// ```
     /// let rls = resq::readout::Rls::new(3, 1, Default::default())?;
-    /// assert_eq!(rls.inverse_covariance()[0], 1e4); // δ
+    /// assert_eq!(rls.inverse_covariance()?[0], 1e4); // δ
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn new(n_features: usize, n_outputs: usize, config: RlsConfig) -> Result<Self> {
@@ -196,18 +196,23 @@ impl Rls {
     }
 
     /// The current inverse covariance P, dense row-major (n+1)² with an intercept
-    /// (the constant input last), n² without. O(n²), allocates.
+    /// (the constant input last), n² without. O(n²), allocates (twice the packed
+    /// triangle that [`new`](Self::new) reserved).
+    ///
+    /// # Errors
+    /// [`Error::TooLarge`] if the dense matrix cannot be allocated.
     ///
     /// ```
     /// use resq::readout::{Rls, RlsConfig, Trainer};
     /// let mut rls = Rls::new(1, 1, RlsConfig { delta: 1.0, fit_intercept: false, ..Default::default() })?;
     /// rls.train(&[1.0], &[0.0])?;
-    /// assert!((rls.inverse_covariance()[0] - 0.5).abs() < 1e-15); // (1/δ + x²)⁻¹
+    /// assert!((rls.inverse_covariance()?[0] - 0.5).abs() < 1e-15); // (1/δ + x²)⁻¹
     /// # Ok::<(), resq::Error>(())
     /// ```
-    pub fn inverse_covariance(&self) -> Vec<f64> {
+    pub fn inverse_covariance(&self) -> Result<Vec<f64>> {
         let d = self.dim;
-        let mut dense = vec![0.0; d * d];
+        let mut dense =
+            crate::memory::try_filled("RLS inverse covariance", crate::memory::product(d, d), 0.0)?;
         for i in 0..d {
             for j in 0..=i {
                 let v = (self.p[diagonal_index(i) - i + j] - self.u[i] * self.u[j]) * self.scale;
@@ -215,7 +220,7 @@ impl Rls {
                 dense[j * d + i] = v;
             }
         }
-        dense
+        Ok(dense)
     }
 
     /// Applies the pending downdate to P̃ and computes `k = P x` (x = `self.x`), in one
@@ -456,7 +461,7 @@ mod tests {
             assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "{a} vs {b}");
         }
         // And P is the inverse of the regularized Gram matrix.
-        let p = rls.inverse_covariance();
+        let p = rls.inverse_covariance().unwrap();
         for i in 0..n {
             for j in 0..n {
                 let gram: f64 = (0..n)
@@ -545,7 +550,7 @@ mod tests {
     fn bad_input_and_bad_config_are_typed_errors_and_change_nothing() {
         let mut rls = Rls::new(2, 1, RlsConfig::default()).unwrap();
         rls.train(&[0.5, 0.25], &[1.0]).unwrap();
-        let before = (rls.inverse_covariance(), rls.readout().unwrap());
+        let before = (rls.inverse_covariance().unwrap(), rls.readout().unwrap());
         assert!(matches!(
             rls.train(&[1.0], &[1.0]),
             Err(Error::DimensionMismatch { what: "x", .. })
@@ -561,7 +566,10 @@ mod tests {
             rls.train_batch(&[1.0, 2.0, 3.0], &[1.0]),
             Err(Error::DimensionMismatch { .. })
         ));
-        assert_eq!(before, (rls.inverse_covariance(), rls.readout().unwrap()));
+        assert_eq!(
+            before,
+            (rls.inverse_covariance().unwrap(), rls.readout().unwrap())
+        );
         for (forgetting, delta, name) in [
             (0.0, 1.0, "forgetting"),
             (1.01, 1.0, "forgetting"),

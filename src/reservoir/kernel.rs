@@ -581,7 +581,11 @@ pub(crate) struct DenseRows<T> {
 impl<T: TableEntry> DenseRows<T> {
     fn new(w: &Csr) -> Self {
         assert_well_formed(w);
-        let val = w.to_dense().iter().map(|&v| T::from_f64(v)).collect();
+        let val = w
+            .to_dense_budgeted()
+            .iter()
+            .map(|&v| T::from_f64(v))
+            .collect();
         Self { n: w.rows, val }
     }
 }

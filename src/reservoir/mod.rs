@@ -278,7 +278,7 @@ impl ReservoirConfig {
     /// let config = ReservoirConfig { units: 60, inputs: 2, ..ReservoirConfig::paper() };
     /// let a = config.build(&mut seeded_rng(5))?;
     /// let b = config.build(&mut seeded_rng(5))?;
-    /// assert_eq!(a.weights_dense(), b.weights_dense());
+    /// assert_eq!(a.weights_dense()?, b.weights_dense()?);
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn build<R: Rng + ?Sized>(&self, rng: &mut R) -> Result<Reservoir> {
@@ -295,7 +295,7 @@ impl ReservoirConfig {
             &mut streams.stream(Stream::Input),
             &mut streams.stream(Stream::InputValues),
         )?
-        .to_dense();
+        .to_dense()?;
         drawn_finite("input_weights", &self.input_weights, &w_in)?;
         let mut bias_rng = streams.stream(Stream::Bias);
         let bias: Vec<f64> = (0..n).map(|_| self.bias.sample(&mut bias_rng)).collect();
@@ -452,10 +452,23 @@ fn drawn_finite(
     }
 }
 
-/// `max |λ + shift|` over W's eigenvalues by the configured method.
+/// `max |λ + shift|` over W's eigenvalues by the configured method. A W (and shift) of
+/// extreme magnitude is measured scaled by a power of two (see
+/// [`dense_radius`](spectral::dense_radius)); any other is measured as it is.
 fn measure_radius(w: &Csr, shift: f64, method: SpectralMethod) -> Result<f64> {
+    let magnitude = w.values.iter().fold(shift.abs(), |m, v| m.max(v.abs()));
+    let Some(power) = spectral::scaling_for(magnitude) else {
+        return measure_radius_as_is(w, shift, method);
+    };
+    let mut scaled = w.clone();
+    scaled.values.iter_mut().for_each(|v| *v *= power);
+    let radius = measure_radius_as_is(&scaled, shift * power, method)?;
+    spectral::unscaled_radius(radius, power, magnitude)
+}
+
+fn measure_radius_as_is(w: &Csr, shift: f64, method: SpectralMethod) -> Result<f64> {
     let Some(options) = method.iterative_options(w.rows) else {
-        return spectral::dense_radius(w.rows, &w.to_dense(), shift);
+        return spectral::dense_radius(w.rows, &w.to_dense()?, shift);
     };
     let options = spectral::ArnoldiOptions { shift, ..options };
     if let Some(scale) = kernel::single_magnitude(&w.values)
@@ -981,7 +994,8 @@ impl Reservoir {
     /// `alternatives` length that is not a multiple of `varied.len()`;
     /// [`Error::InvalidParameter`] (`varied`) for an empty list, an index ≥ inputs or a
     /// repeated index; [`Error::NotFinite`] for NaN/inf in the inputs or state;
-    /// [`Error::OutOfRange`] as for [`step`](Self::step).
+    /// [`Error::OutOfRange`] as for [`step`](Self::step); [`Error::TooLarge`] if the
+    /// candidates × units states cannot be allocated.
     ///
     /// ```
     /// use resq::{Candidates, ReservoirConfig, seeded_rng};
@@ -1018,6 +1032,12 @@ impl Reservoir {
         check_bounded("input", base_input, self.limits.input)?;
         check_bounded("alternatives", alternatives, self.limits.input)?;
         check_bounded("state", state.as_slice(), self.limits.state)?;
+        let count = alternatives.len() / varied.len();
+        crate::memory::try_reserve_total(
+            &mut out.states,
+            "candidate states",
+            crate::memory::product(count, self.units()),
+        )?;
         self.candidates_unchecked(state, base_input, varied, alternatives, out);
         Ok(())
     }
@@ -1058,8 +1078,9 @@ impl Reservoir {
 
     /// [`candidates`](Self::candidates) without the finiteness scans (NaN or infinite
     /// values propagate into the candidates) and without the check that `varied` has no
-    /// repeated index (a repeated index adds its column twice). Lengths and indices are
-    /// still checked.
+    /// repeated index (a repeated index adds its column twice), and with the candidates'
+    /// states allocated as any `Vec` (a failure aborts). Lengths and indices are still
+    /// checked.
     ///
     /// # Panics
     /// If `state` does not have [`units`](Self::units) entries, `base_input` does not have
@@ -1218,12 +1239,15 @@ impl Reservoir {
 
     /// The rescaled W as a dense row-major n × n f64 matrix. O(n²) memory.
     ///
+    /// # Errors
+    /// [`Error::TooLarge`] if the n² values cannot be allocated.
+    ///
     /// ```
     /// let r = resq::ReservoirConfig { units: 10, inputs: 1, density: 0.5, ..Default::default() }.build(&mut resq::seeded_rng(0))?;
-    /// assert_eq!(r.weights_dense().len(), 100);
+    /// assert_eq!(r.weights_dense()?.len(), 100);
     /// # Ok::<(), resq::Error>(())
     /// ```
-    pub fn weights_dense(&self) -> Vec<f64> {
+    pub fn weights_dense(&self) -> Result<Vec<f64>> {
         self.w.to_dense()
     }
 
@@ -1284,6 +1308,10 @@ impl std::fmt::Debug for State {
 
 impl State {
     /// x = 0 with `units` components.
+    ///
+    /// # Panics
+    /// If the `units` values cannot be allocated, as any `Vec` (a reservoir's own
+    /// [`zero_state`](Reservoir::zero_state) is as large as the reservoir it built).
     ///
     /// ```
     /// assert_eq!(resq::State::zeros(4).len(), 4);

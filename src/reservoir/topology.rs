@@ -42,7 +42,7 @@ use rand_distr::{Distribution, StandardNormal};
 /// let ring = config.build(&mut resq::seeded_rng(0))?;
 /// assert_eq!(ring.spectral_radius(), 0.5);
 /// assert_eq!(ring.layout(), WeightLayout::SignedSparse);
-/// let w = ring.weights_dense();
+/// let w = ring.weights_dense()?;
 /// assert_eq!((w[6 + 0], w[0 * 6 + 5]), (0.5, 0.5)); // unit 0 feeds 1; unit 5 feeds 0
 /// # Ok::<(), resq::Error>(())
 /// ```
@@ -176,7 +176,7 @@ impl Topology {
                 // Its eigenvalues crowd a circle, where restarted Arnoldi converges
                 // slowly: the dense solver up to a size where it is cheap.
                 let rho = if n <= DENSE_RADIUS_UNITS {
-                    crate::spectral::dense_radius(n, &w.to_dense(), 0.0)?
+                    crate::spectral::dense_radius(n, &w.to_dense()?, 0.0)?
                 } else {
                     measure_radius(&w, 0.0, method)?
                 };
@@ -265,7 +265,7 @@ mod tests {
     fn simple_cycle_is_the_hand_written_ring_with_radius_its_weight() {
         let r = build(4, Topology::SimpleCycle { weight: 0.8 });
         let expected = dense(4, &[(1, 0, 0.8), (2, 1, 0.8), (3, 2, 0.8), (0, 3, 0.8)]);
-        assert_eq!(r.weights_dense(), expected);
+        assert_eq!(r.weights_dense().unwrap(), expected);
         assert_eq!(r.spectral_radius(), 0.8);
         // Independent check: the dense eigenvalue solver.
         let dense_rho = crate::spectral::dense_radius(4, &expected, 0.0).unwrap();
@@ -277,7 +277,7 @@ mod tests {
     fn delay_line_is_the_hand_written_chain_and_nilpotent() {
         let r = build(4, Topology::DelayLine { weight: 0.5 });
         let expected = dense(4, &[(1, 0, 0.5), (2, 1, 0.5), (3, 2, 0.5)]);
-        assert_eq!(r.weights_dense(), expected);
+        assert_eq!(r.weights_dense().unwrap(), expected);
         assert_eq!(r.spectral_radius(), 0.0);
         // W⁴ = 0: a signal entering unit 0 leaves the chain after 4 steps.
         let mut v = vec![1.0, 0.0, 0.0, 0.0];
@@ -308,7 +308,7 @@ mod tests {
             entries.push((b, a, rj));
         }
         let expected = dense(8, &entries);
-        assert_eq!(r.weights_dense(), expected);
+        assert_eq!(r.weights_dense().unwrap(), expected);
         let dense_rho = crate::spectral::dense_radius(8, &expected, 0.0).unwrap();
         assert!((r.spectral_radius() - dense_rho).abs() < 1e-9 * dense_rho);
         let jumps = |cycle_weight, jump| Topology::CycleWithJumps {
@@ -322,7 +322,7 @@ mod tests {
         let r = build(7, jumps(rc, 3));
         let jumps = r.weights().nnz() - 7;
         assert_eq!(jumps, 4);
-        let w = r.weights_dense();
+        let w = r.weights_dense().unwrap();
         assert_eq!(
             (w[3], w[3 * 7], w[3 * 7 + 6], w[6 * 7 + 3]),
             (rj, rj, rj, rj)
@@ -342,7 +342,7 @@ mod tests {
         }
         .build(&mut crate::seeded_rng(2))
         .unwrap();
-        let w = r.weights_dense();
+        let w = r.weights_dense().unwrap();
         for i in 0..n {
             for j in 0..n {
                 let dot: f64 = (0..n).map(|k| w[i * n + k] * w[j * n + k]).sum();
@@ -370,7 +370,7 @@ mod tests {
         };
         let a = config.build(&mut crate::seeded_rng(1)).unwrap();
         let b = config.build(&mut crate::seeded_rng(2)).unwrap();
-        assert_eq!(a.weights_dense(), b.weights_dense());
+        assert_eq!(a.weights_dense().unwrap(), b.weights_dense().unwrap());
         assert_ne!(a.input_weights(), b.input_weights()); // the input signs are drawn
     }
 
@@ -442,7 +442,7 @@ mod serde_tests {
             .unwrap();
             let text = serde_json::to_string(&r).unwrap();
             let back: crate::Reservoir = serde_json::from_str(&text).unwrap();
-            assert_eq!(back.weights_dense(), r.weights_dense());
+            assert_eq!(back.weights_dense().unwrap(), r.weights_dense().unwrap());
             assert_eq!(back.spectral_radius(), r.spectral_radius());
         }
     }
