@@ -106,6 +106,7 @@ pub mod memory_capacity;
 pub mod metrics;
 pub mod readout;
 pub mod reservoir;
+mod scale;
 mod simd;
 pub mod spectral;
 

@@ -254,10 +254,7 @@ fn squared_correlation(a: &[f64], b: &[f64]) -> Option<f64> {
     };
     let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
     for (&x, &y) in a.iter().zip(b) {
-        let (dx, dy) = (
-            (x - ma) * scale_a.0 * scale_a.1,
-            (y - mb) * scale_b.0 * scale_b.1,
-        );
+        let (dx, dy) = ((x - ma) * scale_a, (y - mb) * scale_b);
         sab += dx * dy;
         saa += dx * dx;
         sbb += dy * dy;
@@ -271,21 +268,19 @@ fn squared_correlation(a: &[f64], b: &[f64]) -> Option<f64> {
     r2.is_finite().then(|| r2.min(1.0))
 }
 
-/// Powers of two (p, q) with `max |v − mean| · p · q` in [1, 2), or `None` if every
-/// deviation is 0. Two factors, applied one after the other, because a subnormal
-/// deviation needs more than 2¹⁰²³. A non-finite deviation gets (1, 1): the caller's
-/// sums report it.
-fn unit_scale(values: &[f64], mean: f64) -> Option<(f64, f64)> {
+/// [`power_of_two_towards_one`](crate::scale::power_of_two_towards_one) of the largest
+/// deviation from `mean`, or `None` if every deviation is 0. A non-finite deviation gets
+/// 1: the caller's sums report it.
+fn unit_scale(values: &[f64], mean: f64) -> Option<f64> {
     let largest = values.iter().fold(0.0f64, |m, &v| m.max((v - mean).abs()));
     if largest == 0.0 {
         return None;
     }
-    if !largest.is_finite() {
-        return Some((1.0, 1.0));
-    }
-    let exponent = largest.log2().floor() as i32;
-    let half = -exponent / 2;
-    Some((2f64.powi(half), 2f64.powi(-exponent - half)))
+    Some(if largest.is_finite() {
+        crate::scale::power_of_two_towards_one(largest)
+    } else {
+        1.0
+    })
 }
 
 #[cfg(test)]

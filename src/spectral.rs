@@ -199,12 +199,8 @@ const UNSCALED_MAGNITUDES: std::ops::RangeInclusive<f64> = 1e-100..=1e100;
 /// entry is `magnitude`, when that is outside [`UNSCALED_MAGNITUDES`]; `None` inside (or
 /// for 0), where nothing is scaled and results keep their bits.
 pub(crate) fn scaling_for(magnitude: f64) -> Option<f64> {
-    if magnitude == 0.0 || UNSCALED_MAGNITUDES.contains(&magnitude) {
-        return None;
-    }
-    let exponent = magnitude.log2().floor().clamp(-1000.0, 1000.0) as i64;
-    // 2^(−exponent), a normal number for |exponent| ≤ 1000.
-    Some(f64::from_bits(((1023 - exponent) as u64) << 52))
+    (magnitude != 0.0 && !UNSCALED_MAGNITUDES.contains(&magnitude))
+        .then(|| crate::scale::power_of_two_towards_one(magnitude))
 }
 
 /// The radius `radius` of a matrix scaled by `power`, back at the matrix's own scale:
