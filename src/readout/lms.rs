@@ -176,6 +176,25 @@ impl Trainer for Lms {
     fn train(&mut self, x: &[f64], y: &[f64]) -> Result<()> {
         augment(&mut self.x, x, y, self.n_outputs, self.config.fit_intercept)?;
         let norm: f64 = self.x.iter().map(|v| v * v).sum();
+        // NLMS is scale-free, but for tiny x (1e-160) ‖x‖² underflows and μ/‖x‖²
+        // overflows although the step μ e x/‖x‖² is finite: there x/‖x‖² is computed as
+        // (x·s)·s/‖x·s‖², s a power of two that brings max |x| near 1. Any other x takes
+        // the plain formula, bit for bit; an overflowing ‖x‖² stays an error below.
+        let mut rescale = None;
+        if norm < f64::MIN_POSITIVE {
+            let largest = self.x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if largest == 0.0 {
+                self.samples += 1;
+                return Ok(());
+            }
+            if self.config.normalized {
+                rescale = Some(crate::scale::power_of_two_towards_one(largest));
+            }
+        }
+        let norm = match rescale {
+            Some(s) => self.x.iter().map(|v| (v * s) * (v * s)).sum(),
+            None => norm,
+        };
         if !norm.is_finite() {
             // (Finite features whose squares overflow: NLMS would take a zero step and
             // learn nothing, plain LMS would diverge.)
@@ -183,10 +202,6 @@ impl Trainer for Lms {
                 what: "LMS sample (‖x‖² overflows: rescale the features)",
                 index: self.samples as usize,
             });
-        }
-        if norm == 0.0 {
-            self.samples += 1;
-            return Ok(());
         }
         let rate = if self.config.normalized {
             self.config.learning_rate / norm
@@ -201,6 +216,11 @@ impl Trainer for Lms {
         {
             let predicted: f64 = w.iter().zip(&self.x).map(|(a, b)| a * b).sum();
             *step = rate * (target - predicted);
+        }
+        if let Some(s) = rescale {
+            // x/‖x‖² = (x·s)·s/‖x·s‖²: x becomes x·s (scratch), the second s joins the steps.
+            self.x.iter_mut().for_each(|v| *v *= s);
+            self.steps.iter_mut().for_each(|step| *step *= s);
         }
         // Divergence check before any weight moves.
         let next = |o: usize, j: usize| self.w[o * self.dim + j] + self.steps[o] * self.x[j];
@@ -260,6 +280,30 @@ mod tests {
         let readout = lms.readout().unwrap();
         for (w, t) in readout.weights().iter().zip(&truth) {
             assert!((w - t).abs() < 1e-8, "{w} vs {t}");
+        }
+    }
+
+    #[test]
+    fn a_normalized_step_is_scale_free_even_where_the_squared_norm_underflows() {
+        let step = |x: &[f64], y: f64| {
+            let config = LmsConfig {
+                fit_intercept: false,
+                ..LmsConfig::default()
+            };
+            let mut lms = Lms::new(2, 1, config).unwrap();
+            lms.train(x, &[y]).unwrap();
+            lms.readout().unwrap().weights().to_vec()
+        };
+        // By hand: μ y x / ‖x‖² = 0.5 · 5 · [3, 4] / 25.
+        let by_hand = step(&[3.0, 4.0], 5.0);
+        assert!((by_hand[0] - 0.3).abs() < 1e-15 && (by_hand[1] - 0.4).abs() < 1e-15);
+        let reference = step(&[0.3, -0.7], 2.0);
+        // ‖x‖² is subnormal (2^-515) or underflows to 0 (1e-160, 1e-170).
+        for c in [2f64.powi(-515), 1e-160, 1e-170] {
+            let w = step(&[0.3 * c, -0.7 * c], 2.0);
+            for (a, b) in w.iter().zip(&reference) {
+                assert!((a * c / b - 1.0).abs() < 1e-14, "c = {c:e}: {w:?}");
+            }
         }
     }
 
