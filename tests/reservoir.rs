@@ -989,7 +989,7 @@ mod serde_tests {
 /// Timing aid, not a check: `cargo test --test reservoir build_timing -- --ignored
 /// --nocapture` (env `TIMING_UNITS=400` for one size).
 #[test]
-#[ignore]
+#[ignore = "timing aid, not a check; run by hand"]
 fn build_timing() {
     let only: Option<usize> = std::env::var("TIMING_UNITS")
         .ok()
