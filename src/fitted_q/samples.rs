@@ -110,8 +110,8 @@ impl AbsorbingReward {
 /// (what = `"returns"`) unless `out` has one slot per reward,
 /// [`Error::InvalidParameter`](crate::Error::InvalidParameter) for a discount outside
 /// [0, 1] (or NaN), [`Error::NotFinite`](crate::Error::NotFinite) for a NaN or infinite
-/// reward or [`RewardExtension::Constant`]. Finite rewards whose discounted sum overflows give infinite returns: check
-/// them if that can happen.
+/// reward or [`RewardExtension::Constant`]. Finite rewards whose discounted sum
+/// overflows give infinite returns: check them if that can happen.
 ///
 /// ```
 /// use resq::{fitted_q::h_step_returns, RewardExtension};

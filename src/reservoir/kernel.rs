@@ -1090,14 +1090,25 @@ mod tests {
         }
     }
 
+    /// The AVX-512 proof, or `None` with a line saying why the calling test checks
+    /// nothing here: without AVX-512 the windows layout is never built (and its product
+    /// would not run).
+    fn avx512_or_say_why() -> Option<crate::simd::Avx512> {
+        match crate::simd::Isa::detect() {
+            crate::simd::Isa::Avx512(cpu) => Some(cpu),
+            _ => {
+                eprintln!(
+                    "no AVX-512 on this CPU (or portable forced): the windows layout is never built"
+                );
+                None
+            }
+        }
+    }
+
     #[test]
     fn the_avx512_windows_give_the_scalar_slices_bits() {
         use crate::init::{WeightDistribution, random_sparse};
-        let crate::simd::Isa::Avx512(cpu) = crate::simd::Isa::detect() else {
-            // The layout is never built here (and its product would not run).
-            eprintln!(
-                "no AVX-512 on this CPU (or portable forced): only the scalar product is in use"
-            );
+        let Some(cpu) = avx512_or_say_why() else {
             return;
         };
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
@@ -1244,10 +1255,7 @@ mod tests {
 
     #[test]
     fn the_windows_layout_refuses_rows_whose_columns_do_not_ascend() {
-        let crate::simd::Isa::Avx512(cpu) = crate::simd::Isa::detect() else {
-            eprintln!(
-                "no AVX-512 on this CPU (or portable forced): the windows layout is never built"
-            );
+        let Some(cpu) = avx512_or_say_why() else {
             return;
         };
         // Row 0 holds column 1 twice: 32 such entries in one window would overflow its
