@@ -39,6 +39,7 @@ pub const PROBABILITY_SUM_TOLERANCE: f64 = 1e-9;
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub enum WeightDistribution {
     /// `values[i]` with probability `probabilities[i]` (the paper's ±1 and {−0.14, 0, 0.14}).
     Discrete {

@@ -49,6 +49,7 @@ use rand::RngExt;
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct MemoryCapacityConfig {
     /// Largest delay K (`None`: twice the units).
     pub max_delay: Option<usize>,

@@ -35,6 +35,7 @@ use faer::c64;
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub enum SpectralMethod {
     /// Exact up to 64 units, iterative above.
     #[default]

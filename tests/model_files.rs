@@ -593,6 +593,115 @@ fn a_paper_reservoir_of_1e5_units_under_a_memory_limit_is_an_error() {
 }
 
 #[test]
+fn misspelled_or_unknown_config_fields_are_rejected_at_every_depth() {
+    use resq::memory_capacity::MemoryCapacityConfig;
+    use resq::readout::{LmsConfig, RlsConfig};
+    use resq::{EsnConfig, FittedQConfig, Ridge};
+    // A misspelled optional field would otherwise load as None (feedback off).
+    let esn_config = EsnConfig {
+        feedback_scaling: Some(0.5),
+        ..EsnConfig::default()
+    };
+    let renamed = |mut value: Value, path: &[&str], to: &str| {
+        let (last, parents) = path.split_last().unwrap();
+        let mut object = &mut value;
+        for key in parents {
+            object = &mut object[*key];
+        }
+        let map = object.as_object_mut().unwrap();
+        let moved = map
+            .remove(*last)
+            .unwrap_or_else(|| panic!("no field {last}"));
+        map.insert(to.into(), moved);
+        value
+    };
+    let names = |error: String, field: &str| assert!(error.contains(field), "{error}");
+    let config = to_value(&esn_config);
+    names(
+        format!(
+            "{:?}",
+            load::<EsnConfig>(&renamed(
+                config.clone(),
+                &["feedback_scaling"],
+                "feedback_scalng"
+            ))
+            .unwrap_err()
+        ),
+        "feedback_scalng",
+    );
+    names(
+        format!(
+            "{:?}",
+            load::<EsnConfig>(&renamed(config.clone(), &["ridge", "lambda"], "lamda")).unwrap_err()
+        ),
+        "lamda",
+    );
+    names(
+        format!(
+            "{:?}",
+            load::<EsnConfig>(&renamed(config, &["reservoir", "leak_rate"], "leak_rtae"))
+                .unwrap_err()
+        ),
+        "leak_rtae",
+    );
+    // Inside a saved model, where the config sits under the model's own fields.
+    let esn = esn_config.build(&mut seeded_rng(1)).unwrap();
+    let file = to_value(&esn);
+    assert!(load::<resq::Esn>(&file).is_ok());
+    let config_key = ["config", "ridge", "lambda"];
+    names(
+        format!(
+            "{:?}",
+            load::<resq::Esn>(&renamed(file, &config_key, "lamda")).unwrap_err()
+        ),
+        "lamda",
+    );
+    // A struct variant of an enum (the solver's rcond) and every other config type.
+    let ridge = to_value(&Ridge::default());
+    names(
+        format!(
+            "{:?}",
+            load::<Ridge>(&renamed(
+                ridge,
+                &["solver", "CholeskyOrPseudoInverse", "rcond"],
+                "rcnd"
+            ))
+            .unwrap_err()
+        ),
+        "rcnd",
+    );
+    let with_extra = |mut value: Value| {
+        value
+            .as_object_mut()
+            .unwrap()
+            .insert("surprise".into(), json!(1));
+        value
+    };
+    let extra = |error: String| names(error, "surprise");
+    extra(format!(
+        "{:?}",
+        load::<ReservoirConfig>(&with_extra(to_value(&small_config(5, 1)))).unwrap_err()
+    ));
+    extra(format!(
+        "{:?}",
+        load::<RlsConfig>(&with_extra(to_value(&RlsConfig::default()))).unwrap_err()
+    ));
+    extra(format!(
+        "{:?}",
+        load::<LmsConfig>(&with_extra(to_value(&LmsConfig::default()))).unwrap_err()
+    ));
+    extra(format!(
+        "{:?}",
+        load::<FittedQConfig>(&with_extra(to_value(&FittedQConfig::default()))).unwrap_err()
+    ));
+    extra(format!(
+        "{:?}",
+        load::<MemoryCapacityConfig>(&with_extra(to_value(&MemoryCapacityConfig::default())))
+            .unwrap_err()
+    ));
+}
+
+#[test]
 fn configs_are_validated_when_loaded_and_never_saved_invalid() {
     use resq::EsnConfig;
     use resq::readout::{LmsConfig, RlsConfig};

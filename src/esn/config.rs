@@ -47,6 +47,7 @@ use rand::Rng;
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(remote = "Self"))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct EsnConfig {
     /// The reservoir; its `inputs` is the driving input dimension m (the feedback columns
     /// are added by [`build`](Self::build)).

@@ -42,6 +42,7 @@ use crate::{Readout, Result, Ridge};
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub enum EsnLearner {
     /// Batch ridge regression with the config's `ridge`.
     #[default]

@@ -16,6 +16,7 @@ use crate::{ActionMask, Error, ReservoirConfig, Result, Ridge, Solver};
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub enum ActionEncoding {
     /// One input; action `a` sets it to `values[a]` (the paper: −1, 0, +1 for left,
     /// forward, right).
@@ -151,6 +152,7 @@ impl ActionEncoding {
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(remote = "Self"))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct FittedQConfig {
     /// The critic's reservoir. Its `inputs` is derived by [`FittedQ::new`](crate::FittedQ::new)
     /// (observation dimension + action width); the value given here is replaced.

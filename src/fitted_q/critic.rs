@@ -45,6 +45,7 @@ use crate::{Readout, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub enum Critic {
     /// Batch ridge regression on the sliding window, with the config's `ridge`.
     #[default]

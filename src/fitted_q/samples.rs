@@ -18,6 +18,7 @@ use crate::{NormalEquations, Result, Status};
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub enum RewardExtension {
     /// Reward 0 for ever (an absorbing goal state).
     Zero,
@@ -57,6 +58,7 @@ impl RewardExtension {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct AbsorbingReward {
     /// After `Terminated { success: true }`.
     pub success: RewardExtension,
@@ -261,6 +263,7 @@ impl EpisodeBuffer {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub enum WindowEviction {
     /// Each sample leaves exactly `window` decisions after it was made: refits use the
     /// samples of precisely the last `window` decisions. The default: the paper's window.

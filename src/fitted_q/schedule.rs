@@ -27,6 +27,7 @@ pub struct EpsilonSchedule {
 
 #[cfg(feature = "serde")]
 #[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 struct ScheduleData {
     values: Vec<f64>,
     switches: Vec<u64>,

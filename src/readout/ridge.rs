@@ -14,6 +14,7 @@ use crate::{Error, Result};
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub enum Solver {
     /// Cholesky factorization (faer LLᵀ), O(n³/3). If the system is not numerically
     /// positive definite (a non-positive pivot, or squared pivots spanning more than
@@ -92,7 +93,8 @@ impl Solver {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(try_from = "RidgeMirror"))]
+#[cfg_attr(feature = "serde", serde(remote = "Self"))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Ridge {
     /// Ridge penalty λ ≥ 0 on the weights (not on the intercept).
     pub lambda: f64,
@@ -176,26 +178,4 @@ impl Ridge {
 }
 
 #[cfg(feature = "serde")]
-#[derive(serde::Deserialize)]
-struct RidgeMirror {
-    lambda: f64,
-    fit_intercept: bool,
-    solver: Solver,
-}
-
-#[cfg(feature = "serde")]
-impl TryFrom<RidgeMirror> for Ridge {
-    type Error = Error;
-    fn try_from(m: RidgeMirror) -> Result<Self> {
-        let ridge = Ridge {
-            lambda: m.lambda,
-            fit_intercept: m.fit_intercept,
-            solver: m.solver,
-            non_exhaustive: crate::NonExhaustive::default(),
-        };
-        ridge
-            .validate()
-            .map_err(|e| crate::io::rejected("ridge", e))?;
-        Ok(ridge)
-    }
-}
+crate::io::validated_on_load!(Ridge, "ridge");

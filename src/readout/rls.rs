@@ -20,6 +20,7 @@ use crate::{Error, Result};
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(remote = "Self"))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct RlsConfig {
     /// Forgetting factor λ ∈ (0, 1].
     pub forgetting: f64,

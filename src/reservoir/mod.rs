@@ -39,6 +39,7 @@ use rand::Rng;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub enum Activation {
     /// tanh by a vectorized, branch-free polynomial in pure Rust: within 3.4e-16 absolute
     /// and 5e-16 relative of `f64::tanh`, the same bits on every platform.
@@ -58,6 +59,7 @@ pub enum Activation {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub enum WeightStorage {
     /// Sparse below a measured density crossover (≈ 35 % for single-magnitude W, ≈ 15 %
     /// otherwise) and for n > 4096; dense above.
@@ -83,6 +85,7 @@ pub enum WeightStorage {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub enum ProductPrecision {
     /// An f32 copy of the state times W's values as f32 (for single-magnitude W only the
     /// signs are stored, the f64 magnitude multiplies the f32 sum), summed in f32: single
@@ -126,6 +129,7 @@ pub enum ProductPrecision {
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(remote = "Self"))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct ReservoirConfig {
     /// Number of reservoir units n.
     pub units: usize,
