@@ -208,8 +208,11 @@ pub fn mae(predictions: &[f64], targets: &[f64]) -> Result<f64> {
 ///
 /// The default is [`Std`](Self::Std), the population standard deviation of the targets:
 /// it makes the score scale-free and gives the mean predictor exactly 1, which is what
-/// Jaeger's NRMSE and ReservoirPy's `nrmse` (its default, `"var"` under a square root)
-/// report, so results compare across papers.
+/// Jaeger's NRMSE reports, so results compare across papers. ReservoirPy's `nrmse`
+/// divides by max − min by default (its `norm="minmax"`: [`Range`](Self::Range)), by the
+/// variance with `norm="var"` ([`Variance`](Self::Variance)) and by the mean with
+/// `norm="mean"` ([`Mean`](Self::Mean) for a positive mean); Jaeger's σ is its
+/// `norm_value=y.std()`.
 ///
 /// ```
 /// use resq::metrics::Normalization;
@@ -222,7 +225,7 @@ pub enum Normalization {
     /// Population standard deviation σ of the targets (divisor T).
     #[default]
     Std,
-    /// Population variance σ² (the "NMSE-style" scale some papers use under the root).
+    /// Population variance σ²: RMSE / σ² (not √MSE / σ), as ReservoirPy's `norm="var"`.
     Variance,
     /// max − min of the targets.
     Range,

@@ -127,7 +127,7 @@ impl Esn {
     /// first step whose output is NaN or infinite; `state` is only updated on success.
     ///
     /// ```
-    /// use resq::{EsnConfig, Error, Readout};
+    /// use resq::EsnConfig;
     /// let esn = EsnConfig::default().build(&mut resq::seeded_rng(0))?;
     /// let mut state = esn.zero_state();
     /// assert_eq!(esn.generate(&mut state, 3)?.len(), 3);

@@ -546,6 +546,35 @@ fn rls_without_forgetting_is_the_ridge_solution_with_lambda_one_over_delta() {
 }
 
 #[test]
+fn online_fits_report_their_samples_weight_and_learner() {
+    use crate::readout::SolverUsed;
+    let rls = RlsConfig {
+        forgetting: 0.9,
+        ..RlsConfig::default()
+    };
+    for (learner, used) in [
+        (EsnLearner::Rls(rls), SolverUsed::Rls),
+        (EsnLearner::Lms(LmsConfig::default()), SolverUsed::Lms),
+    ] {
+        let (esn, data) = fit_with_learner(learner);
+        let sequences = [(&data[0].0, &data[0].1), (&data[1].0, &data[1].1)];
+        let kept = hand_harvest(&esn, &sequences, false).0.len();
+        let d = *esn.readout().diagnostics();
+        assert_eq!((d.samples, d.solver_used, d.rank), (kept, used, 0));
+        assert_eq!(d.condition_estimate, 0.0);
+        // RLS: a sample k steps old weighs 0.9^k; LMS: every sample weighs 1.
+        let expected = match used {
+            SolverUsed::Rls => (0..kept).map(|k| 0.9f64.powi(k as i32)).sum::<f64>(),
+            _ => kept as f64,
+        };
+        assert!(
+            (d.total_weight - expected).abs() < 1e-12 * expected,
+            "{d:?}"
+        );
+    }
+}
+
+#[test]
 fn online_learners_see_the_rows_in_sequence_then_time_order() {
     let lms = LmsConfig {
         learning_rate: 0.3,

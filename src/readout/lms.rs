@@ -2,7 +2,7 @@
 
 use super::rls::split_weights;
 use super::trainer::{Trainer, augment, check_range};
-use super::{Readout, augmented_dim, check_sizes};
+use super::{FitDiagnostics, Readout, SolverUsed, augmented_dim, check_sizes};
 use crate::{Error, Result};
 
 /// Hyperparameters of [`Lms`].
@@ -243,8 +243,11 @@ impl Trainer for Lms {
     }
 
     /// The current weights, O(n · outputs).
+    /// Its diagnostics: the samples (each of weight 1), [`SolverUsed::Lms`].
     fn readout(&self) -> Result<Readout> {
-        split_weights(&self.w, self.n_features, self.dim)
+        let diagnostics =
+            FitDiagnostics::online(self.samples, self.samples as f64, SolverUsed::Lms);
+        split_weights(&self.w, self.n_features, self.dim, diagnostics)
     }
 }
 

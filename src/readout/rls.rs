@@ -1,7 +1,7 @@
 //! [`Rls`]: recursive least squares with a forgetting factor.
 
 use super::trainer::{Trainer, augment, check_range};
-use super::{Readout, augmented_dim, check_sizes};
+use super::{FitDiagnostics, Readout, SolverUsed, augmented_dim, check_sizes};
 use crate::{Error, Result};
 
 /// Hyperparameters of [`Rls`].
@@ -392,21 +392,37 @@ impl Trainer for Rls {
     }
 
     /// The current weights, O(n · outputs).
+    /// Its diagnostics: the samples, their total weight Σ λᵏ (k = 0 … T−1: each sample
+    /// weighs λ^age), [`SolverUsed::Rls`].
     fn readout(&self) -> Result<Readout> {
-        split_weights(&self.w, self.n_features, self.dim)
+        let lambda = self.config.forgetting;
+        let t = self.samples as f64;
+        let total_weight = if lambda == 1.0 {
+            t
+        } else {
+            // (1 − λᵀ) / (1 − λ), with both differences computed without cancellation.
+            -(t * lambda.ln()).exp_m1() / -(lambda.ln()).exp_m1()
+        };
+        let diagnostics = FitDiagnostics::online(self.samples, total_weight, SolverUsed::Rls);
+        split_weights(&self.w, self.n_features, self.dim, diagnostics)
     }
 }
 
 /// A [`Readout`] from augmented weights (n_outputs × dim, the intercept last if
 /// `dim > n_features`).
-pub(crate) fn split_weights(w: &[f64], n_features: usize, dim: usize) -> Result<Readout> {
+pub(crate) fn split_weights(
+    w: &[f64],
+    n_features: usize,
+    dim: usize,
+    diagnostics: FitDiagnostics,
+) -> Result<Readout> {
     let mut weights = Vec::with_capacity(w.len());
     let mut intercept = Vec::with_capacity(w.len() / dim);
     for row in w.chunks_exact(dim) {
         weights.extend_from_slice(&row[..n_features]);
         intercept.push(row.get(n_features).copied().unwrap_or(0.0));
     }
-    Readout::new(weights, intercept)
+    Readout::from_parts(n_features, intercept.len(), weights, intercept, diagnostics)
 }
 
 #[cfg(test)]

@@ -336,6 +336,10 @@ pub enum SolverUsed {
     Cholesky,
     /// Eigen-based pseudo-inverse.
     PseudoInverse,
+    /// Recursive least squares ([`Rls`](super::Rls)), sample by sample.
+    Rls,
+    /// Least mean squares ([`Lms`](super::Lms)), sample by sample.
+    Lms,
 }
 
 /// What the fit that produced a [`Readout`] found out about its system.
@@ -357,14 +361,15 @@ pub struct FitDiagnostics {
     pub samples: usize,
     /// Their total weight.
     pub total_weight: f64,
-    /// Numerical rank of the solved system (its full size after a successful Cholesky).
+    /// Numerical rank of the solved system (its full size after a successful Cholesky;
+    /// 0 where nothing was solved: not fitted, or an online learner).
     pub rank: usize,
     /// Condition estimate of the solved system: the squared ratio of the extreme
     /// Cholesky pivots (a lower bound on the 2-norm condition number) after Cholesky
     /// (of the Jacobi-scaled system when only that one is well conditioned: a badly
     /// scaled but well-posed system, such as a huge λ beside the intercept),
     /// the exact eigenvalue ratio (∞ if singular) after the pseudo-inverse; 0 if not
-    /// fitted.
+    /// fitted or learned online (RLS and LMS solve no system).
     pub condition_estimate: f64,
     /// The algorithm that ran.
     pub solver_used: SolverUsed,
@@ -378,6 +383,18 @@ impl FitDiagnostics {
         condition_estimate: 0.0,
         solver_used: SolverUsed::NotFitted,
     };
+
+    /// What an online learner knows after `samples` samples of total weight
+    /// `total_weight`: no system was solved (rank and condition 0).
+    pub(super) fn online(samples: u64, total_weight: f64, solver_used: SolverUsed) -> Self {
+        FitDiagnostics {
+            samples: usize::try_from(samples).unwrap_or(usize::MAX),
+            total_weight,
+            rank: 0,
+            condition_estimate: 0.0,
+            solver_used,
+        }
+    }
 }
 
 #[cfg(test)]
