@@ -14,6 +14,13 @@
 //! that cannot be read or written is [`Error::Io`]. Saving re-reads what it wrote in
 //! memory first, so it never writes a file that loading would reject.
 //!
+//! Each model file also stores an FNV-1a checksum of what decides its outputs (the
+//! reservoir's dynamics; a readout's weights and intercept; an ESN's feedback scaling
+//! and readout; an agent's action encoding and readout), so a consistent edit — a weight
+//! ×10, a flipped bit that stays finite — is rejected with `field = "checksum"`. Settings
+//! that only steer training (washout, λ, noise, the ε schedule, …) are not covered and may
+//! be edited before a re-fit. Files written before the checksums existed load unchecked.
+//!
 //! ```
 //! use resq::{ReservoirConfig, Reservoir, io};
 //! let reservoir = ReservoirConfig { units: 30, inputs: 2, ..ReservoirConfig::paper() }
@@ -191,7 +198,7 @@ pub fn load_json<T: DeserializeOwned>(path: impl AsRef<Path>) -> Result<T> {
 ///
 /// ```
 /// let json = resq::io::to_json_string(&resq::Readout::zeros(2, 1))?;
-/// assert_eq!(json, r#"{"n_features":2,"weights":[0.0,0.0],"intercept":[0.0]}"#);
+/// assert!(json.starts_with(r#"{"n_features":2,"weights":[0.0,0.0],"intercept":[0.0],"checksum":"#));
 /// # Ok::<(), resq::Error>(())
 /// ```
 pub fn to_json_string<T: Serialize + DeserializeOwned>(value: &T) -> Result<String> {

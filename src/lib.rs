@@ -93,6 +93,8 @@
 #![deny(clippy::undocumented_unsafe_blocks)]
 #![cfg_attr(docsrs, feature(doc_cfg))]
 
+#[cfg(feature = "serde")]
+mod checksum;
 pub mod datasets;
 mod env;
 mod error;

@@ -408,6 +408,71 @@ fn every_model_type_round_trips_through_a_file() {
 }
 
 #[test]
+fn edited_readouts_feedback_and_actions_are_caught_by_the_checksums() {
+    let readout = Readout::new(vec![1.0, -2.5], vec![0.25]).unwrap();
+    let esn_of_seed = |seed| {
+        resq::EsnConfig {
+            reservoir: small_config(20, 1),
+            feedback_scaling: Some(0.5),
+            ..resq::EsnConfig::default()
+        }
+        .build(&mut seeded_rng(seed))
+        .unwrap()
+    };
+    let esn = esn_of_seed(1);
+    let (trained, _) = trained_agent();
+    let agent = to_value(&trained);
+
+    // Consistent edits: every value stays valid, the shapes still fit.
+    let mut scaled = to_value(&readout);
+    scaled["weights"][0] = json!(10.0);
+    assert_eq!(rejected_field(load::<Readout>(&scaled)), "checksum");
+    let mut moved = to_value(&readout);
+    moved["intercept"][0] = json!(0.5);
+    assert_eq!(rejected_field(load::<Readout>(&moved)), "checksum");
+    let mut feedback = to_value(&esn);
+    feedback["config"]["feedback_scaling"] = json!(2.0);
+    assert_eq!(rejected_field(load::<resq::Esn>(&feedback)), "checksum");
+    let mut weight = to_value(&esn);
+    weight["readout"]["weights"][3] = json!(1.0);
+    assert_eq!(rejected_field(load::<resq::Esn>(&weight)), "checksum");
+    // A readout of the same shape from another model, with its own valid checksum.
+    let mut fitted = esn_of_seed(2);
+    let u: Vec<f64> = (0..300).map(|t| (t as f64 * 0.3).sin()).collect();
+    fitted
+        .fit(&[resq::Sequence::new(&u[..299], &u[1..])])
+        .unwrap();
+    let mut swapped = to_value(&esn);
+    swapped["readout"] = to_value(fitted.readout());
+    assert!(load::<Readout>(&swapped["readout"]).is_ok());
+    assert_eq!(rejected_field(load::<resq::Esn>(&swapped)), "checksum");
+    let mut actions = agent.clone();
+    actions["config"]["actions"]["Scalar"][0] = json!(-0.5);
+    assert_eq!(rejected_field(load::<TrainedAgent>(&actions)), "checksum");
+
+    // Settings that do not change the outputs may be edited (before a re-fit).
+    let mut washout = to_value(&esn);
+    washout["config"]["washout"] = json!(7);
+    assert_eq!(load::<resq::Esn>(&washout).unwrap().config().washout, 7);
+    let mut horizon = agent.clone();
+    horizon["config"]["horizon"] = json!(3);
+    assert_eq!(load::<TrainedAgent>(&horizon).unwrap().config().horizon, 3);
+
+    // Files written before the checksums existed load, and unchanged files load equal.
+    assert_eq!(
+        load::<Readout>(&without_checksum(to_value(&readout))).unwrap(),
+        readout
+    );
+    let mut legacy = without_checksum(to_value(&esn));
+    legacy["readout"] = without_checksum(legacy["readout"].clone());
+    assert_eq!(load::<resq::Esn>(&legacy).unwrap().readout(), esn.readout());
+    let mut legacy = without_checksum(agent.clone());
+    legacy["readout"] = without_checksum(legacy["readout"].clone());
+    assert!(load::<TrainedAgent>(&legacy).is_ok());
+    assert_eq!(load::<Readout>(&to_value(&readout)).unwrap(), readout);
+}
+
+#[test]
 fn model_files_with_a_field_this_version_does_not_know_are_rejected() {
     // A field a newer version may give meaning to is not silently dropped.
     let with_extra = |mut file: Value| {

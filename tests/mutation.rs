@@ -323,7 +323,11 @@ fn mutated_reservoir_and_readout_files_never_panic() {
         step_and_candidates,
     );
     let readout = Readout::new(vec![0.5, -1.0, 2.0, 0.25, 1.0, 0.0], vec![0.1, -0.2]).unwrap();
-    let readouts = mutation_run("readout", 12, &[json(&readout)], |r: &Readout| {
+    // Without its checksum, mutated values also reach the checks after the shapes.
+    let mut unchecked: Value = serde_json::from_str(&json(&readout)).unwrap();
+    unchecked.as_object_mut().unwrap().remove("checksum");
+    let readout_files = [json(&readout), unchecked.to_string()];
+    let readouts = mutation_run("readout", 12, &readout_files, |r: &Readout| {
         let x = vec![0.7; r.n_features()];
         r.predict(&x).is_ok() && r.predict_batch(&[x.clone(), x].concat()).is_ok()
     });

@@ -63,7 +63,8 @@ use crate::{Error, Readout, Reservoir, Result, State};
 /// Built untrained by [`EsnConfig::build`] (the readout is zero), trained by
 /// [`fit`](Self::fit), run by [`warm_up`](Self::warm_up), [`predict`](Self::predict) and
 /// [`generate`](Self::generate). Serializable (feature `serde`); loading checks every
-/// shape and value.
+/// shape and value, and the checksums of the reservoir, the readout and the feedback
+/// scaling (see [`io`](crate::io)).
 ///
 /// ```
 /// use resq::{EsnConfig, ReservoirConfig, Sequence};

@@ -14,14 +14,20 @@ pub(super) struct EsnData {
     config: EsnConfig,
     reservoir: Reservoir,
     readout: Readout,
+    /// FNV-1a hash ([`checksum`]) of what the parts' own checks leave out; absent in
+    /// files written before it existed, which load without it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    checksum: Option<u64>,
 }
 
 impl From<Esn> for EsnData {
     fn from(esn: Esn) -> Self {
+        let checksum = Some(checksum(&esn.config, &esn.readout));
         EsnData {
             config: esn.config,
             reservoir: esn.reservoir,
             readout: esn.readout,
+            checksum,
         }
     }
 }
@@ -30,9 +36,39 @@ impl TryFrom<EsnData> for Esn {
     type Error = Error;
 
     fn try_from(data: EsnData) -> Result<Self, Error> {
-        Esn::from_parts(data.config, data.reservoir, data.readout)
-            .map_err(|e| crate::io::rejected("esn", e))
+        let esn = Esn::from_parts(data.config, data.reservoir, data.readout)
+            .map_err(|e| crate::io::rejected("esn", e))?;
+        let computed = checksum(&esn.config, &esn.readout);
+        match data.checksum {
+            Some(stored) if stored != computed => Err(crate::io::rejected(
+                "esn",
+                invalid_model(
+                    "esn",
+                    "checksum",
+                    format!("{computed} (the hash of the outputs, feedback and readout)"),
+                    stored.to_string(),
+                ),
+            )),
+            _ => Ok(esn),
+        }
     }
+}
+
+/// FNV-1a over what determines the model's outputs beside the reservoir (whose file
+/// part has a checksum of its own): the output count, whether the readout reads the
+/// input, the feedback scaling (which multiplies the fed-back value), and the readout's
+/// own hash, so that a readout taken from another model of the same shape is caught.
+/// The training-only settings (washout, ridge, noise, learner, `sum_parts`) are left
+/// out: they may be edited before a re-fit.
+fn checksum(config: &EsnConfig, readout: &Readout) -> u64 {
+    let mut hash = crate::checksum::Fnv1a::new();
+    hash.words([
+        config.outputs as u64,
+        u64::from(config.input_to_readout),
+        config.feedback_scaling.map_or(u64::MAX, f64::to_bits),
+        readout.checksum(),
+    ]);
+    hash.finish()
 }
 
 impl Esn {

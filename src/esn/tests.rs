@@ -777,6 +777,9 @@ mod serde_tests {
         }
         weights[12] = 1e200.into(); // output 0, feature "input 0"
         weights[14 + 12] = 1e200.into(); // output 1, feature "input 0"
+        // A hand-made readout: without the checksums, as files written before them.
+        value["readout"].as_object_mut().unwrap().remove("checksum");
+        value.as_object_mut().unwrap().remove("checksum");
         let esn: Esn = serde_json::from_value(value).unwrap();
         let mut state = esn.warm_up(&[1.0, 1.0], Some(&[1.0, 1.0])).unwrap();
         let before = state.clone();

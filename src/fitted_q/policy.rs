@@ -314,7 +314,10 @@ pub(super) fn check_env_fits<E: Environment + ?Sized>(
 /// ```
 #[derive(Debug, Clone)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(try_from = "TrainedAgentData"))]
+#[cfg_attr(
+    feature = "serde",
+    serde(try_from = "TrainedAgentData", into = "TrainedAgentData")
+)]
 pub struct TrainedAgent {
     pub(super) config: FittedQConfig,
     pub(super) reservoir: Reservoir,
@@ -322,22 +325,72 @@ pub struct TrainedAgent {
 }
 
 #[cfg(feature = "serde")]
-#[derive(serde::Deserialize)]
+#[derive(serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TrainedAgentData {
     // Validated by `TrainedAgent::new`, whose errors name the agent.
-    #[serde(deserialize_with = "FittedQConfig::deserialize")]
+    #[serde(with = "FittedQConfig")]
     config: FittedQConfig,
     reservoir: Reservoir,
     readout: Readout,
+    /// FNV-1a hash ([`TrainedAgent::checksum`]); absent in files written before it
+    /// existed, which load without it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    checksum: Option<u64>,
+}
+
+#[cfg(feature = "serde")]
+impl From<TrainedAgent> for TrainedAgentData {
+    fn from(agent: TrainedAgent) -> Self {
+        let checksum = Some(agent.checksum());
+        TrainedAgentData {
+            config: agent.config,
+            reservoir: agent.reservoir,
+            readout: agent.readout,
+            checksum,
+        }
+    }
 }
 
 #[cfg(feature = "serde")]
 impl TryFrom<TrainedAgentData> for TrainedAgent {
     type Error = Error;
     fn try_from(d: TrainedAgentData) -> Result<Self> {
-        TrainedAgent::new(d.config, d.reservoir, d.readout)
-            .map_err(|e| crate::io::rejected("trained agent", e))
+        const WHAT: &str = "trained agent";
+        let agent = TrainedAgent::new(d.config, d.reservoir, d.readout)
+            .map_err(|e| crate::io::rejected(WHAT, e))?;
+        match d.checksum {
+            Some(stored) if stored != agent.checksum() => Err(crate::io::rejected(
+                WHAT,
+                crate::error::invalid_model(
+                    WHAT,
+                    "checksum",
+                    format!("{} (the hash of the actions and readout)", agent.checksum()),
+                    stored.to_string(),
+                ),
+            )),
+            _ => Ok(agent),
+        }
+    }
+}
+
+#[cfg(feature = "serde")]
+impl TrainedAgent {
+    /// FNV-1a over what decides the greedy policy beside the reservoir (whose file part
+    /// has a checksum of its own): the action encoding and the readout's own hash. The
+    /// learning settings (ε schedule, window, ridge, …) are left out: the policy does
+    /// not read them.
+    fn checksum(&self) -> u64 {
+        let mut hash = crate::checksum::Fnv1a::new();
+        match &self.config.actions {
+            ActionEncoding::Scalar(values) => {
+                hash.words([0, values.len() as u64]);
+                hash.floats(values);
+            }
+            ActionEncoding::OneHot(n) => hash.words([1, *n as u64]),
+        }
+        hash.words([self.readout.checksum()]);
+        hash.finish()
     }
 }
 

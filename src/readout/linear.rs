@@ -10,8 +10,9 @@ use faer::{Accum, MatMut, MatRef, Par};
 /// row-major; `b_out` has n_outputs entries.
 ///
 /// Equality compares the map (sizes, weights, intercept), not the
-/// [`diagnostics`](Self::diagnostics); serialization (feature `serde`) stores the map only
-/// and validates shapes and finiteness on load.
+/// [`diagnostics`](Self::diagnostics); serialization (feature `serde`) stores the map and
+/// its checksum only, and validates shapes, finiteness and the checksum on load (see
+/// [`io`](crate::io)).
 ///
 /// ```
 /// let r = resq::Readout::new(vec![1.0, 2.0], vec![0.5])?;
@@ -47,15 +48,21 @@ struct ReadoutMirror {
     n_features: usize,
     weights: Vec<f64>,
     intercept: Vec<f64>,
+    /// FNV-1a hash of the three fields above ([`Readout::checksum`]); absent in files
+    /// written before it existed, which load unchecked.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    checksum: Option<u64>,
 }
 
 #[cfg(feature = "serde")]
 impl From<Readout> for ReadoutMirror {
     fn from(r: Readout) -> Self {
+        let checksum = Some(r.checksum());
         ReadoutMirror {
             n_features: r.n_features,
             weights: r.weights,
             intercept: r.intercept,
+            checksum,
         }
     }
 }
@@ -65,14 +72,43 @@ impl TryFrom<ReadoutMirror> for Readout {
     type Error = Error;
     fn try_from(m: ReadoutMirror) -> Result<Self> {
         let n_o = m.intercept.len();
-        Readout::from_parts(
+        let readout = Readout::from_parts(
             m.n_features,
             n_o,
             m.weights,
             m.intercept,
             FitDiagnostics::NOT_FITTED,
         )
-        .map_err(|e| crate::io::rejected("readout", e))
+        .map_err(|e| crate::io::rejected("readout", e))?;
+        match m.checksum {
+            Some(stored) if stored != readout.checksum() => Err(crate::io::rejected(
+                "readout",
+                crate::error::invalid_model(
+                    "readout",
+                    "checksum",
+                    format!(
+                        "{} (the hash of the weights and intercept)",
+                        readout.checksum()
+                    ),
+                    stored.to_string(),
+                ),
+            )),
+            _ => Ok(readout),
+        }
+    }
+}
+
+#[cfg(feature = "serde")]
+impl Readout {
+    /// FNV-1a over n_features, n_outputs, the weights' and the intercept's bits, in that
+    /// order: what a saved file stores to tell an edited or corrupted readout from the
+    /// one that was saved. O(n · outputs).
+    pub(crate) fn checksum(&self) -> u64 {
+        let mut hash = crate::checksum::Fnv1a::new();
+        hash.words([self.n_features as u64, self.intercept.len() as u64]);
+        hash.floats(&self.weights);
+        hash.floats(&self.intercept);
+        hash.finish()
     }
 }
 

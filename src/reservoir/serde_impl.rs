@@ -12,6 +12,7 @@
 //! recomputed on first use).
 
 use super::{Activation, Reservoir, ReservoirConfig, WeightStorage, fits_f32};
+use crate::checksum::Fnv1a;
 use crate::error::invalid_model;
 use crate::init::Csr;
 use crate::{Error, Result};
@@ -224,27 +225,7 @@ fn checksum(
     hash.floats(&w.values);
     hash.floats(w_in);
     hash.floats(bias);
-    hash.0
-}
-
-struct Fnv1a(u64);
-
-impl Fnv1a {
-    fn new() -> Self {
-        Fnv1a(0xcbf2_9ce4_8422_2325)
-    }
-
-    fn words(&mut self, words: impl IntoIterator<Item = u64>) {
-        for word in words {
-            for byte in word.to_le_bytes() {
-                self.0 = (self.0 ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
-            }
-        }
-    }
-
-    fn floats(&mut self, values: &[f64]) {
-        self.words(values.iter().map(|v| v.to_bits()));
-    }
+    hash.finish()
 }
 
 /// A file without checksum: ρ(W) recomputed by the config's method must match the stored

@@ -1,0 +1,57 @@
+//! FNV-1a (64 bit): the checksum model files store over what determines a model's
+//! outputs, so that loading can tell a consistent but edited or corrupted file from the
+//! one that was saved. Not cryptographic: it catches accidents, not forgeries.
+
+/// An FNV-1a hash, fed 64-bit words as little-endian bytes.
+pub(crate) struct Fnv1a(u64);
+
+impl Fnv1a {
+    pub(crate) fn new() -> Self {
+        Fnv1a(0xcbf2_9ce4_8422_2325)
+    }
+
+    pub(crate) fn words(&mut self, words: impl IntoIterator<Item = u64>) {
+        for word in words {
+            for byte in word.to_le_bytes() {
+                self.0 = (self.0 ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+
+    /// The bits of each value (so −0 and 0, or two NaNs, differ).
+    pub(crate) fn floats(&mut self, values: &[f64]) {
+        self.words(values.iter().map(|v| v.to_bits()));
+    }
+
+    pub(crate) fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matches_the_published_fnv1a_test_vectors() {
+        // FNV-1a 64 of the empty input is the offset basis; of the single byte "a"
+        // (0x61) it is 0xaf63dc4c8601ec8c (the reference test suite's values).
+        assert_eq!(Fnv1a::new().finish(), 0xcbf2_9ce4_8422_2325);
+        let mut one_byte = Fnv1a(0xcbf2_9ce4_8422_2325);
+        one_byte.0 = (one_byte.0 ^ 0x61).wrapping_mul(0x0100_0000_01b3);
+        assert_eq!(one_byte.finish(), 0xaf63_dc4c_8601_ec8c);
+        // A word is its eight little-endian bytes, one by one.
+        let mut word = Fnv1a::new();
+        word.words([0x61]);
+        let mut bytes = Fnv1a::new();
+        for byte in [0x61u8, 0, 0, 0, 0, 0, 0, 0] {
+            bytes.0 = (bytes.0 ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
+        }
+        assert_eq!(word.finish(), bytes.finish());
+        let mut signed = Fnv1a::new();
+        signed.floats(&[-0.0]);
+        let mut unsigned = Fnv1a::new();
+        unsigned.floats(&[0.0]);
+        assert_ne!(signed.finish(), unsigned.finish());
+    }
+}
