@@ -45,6 +45,36 @@ impl Esn {
     /// # Ok::<(), resq::Error>(())
     /// ```
     pub fn warm_up(&self, inputs: &[f64], teacher: Option<&[f64]>) -> Result<EsnState> {
+        let mut state = self.zero_state();
+        self.warm_up_from(&mut state, inputs, teacher)?;
+        Ok(state)
+    }
+
+    /// [`warm_up`](Self::warm_up) continued from `state` instead of the zero state: the
+    /// first fed-back value is the state's last output (a teacher's last target, or the
+    /// network's last output), so warming up on a series in two pieces gives the same
+    /// state, bit for bit, as warming up on it whole. For a stream that arrives in
+    /// chunks. O(T · (nnz(W) + n · (m + o))).
+    ///
+    /// # Errors
+    /// As [`warm_up`](Self::warm_up), plus [`Error::DimensionMismatch`] for a state of
+    /// another network. `state` is only updated on success.
+    ///
+    /// ```
+    /// let esn = resq::EsnConfig::default().build(&mut resq::seeded_rng(0))?;
+    /// let (u, y) = ([0.1, 0.2, 0.3, 0.4], [0.2, 0.3, 0.4, 0.5]);
+    /// let mut state = esn.warm_up(&u[..2], Some(&y[..2]))?;
+    /// esn.warm_up_from(&mut state, &u[2..], Some(&y[2..]))?;
+    /// assert_eq!(state, esn.warm_up(&u, Some(&y))?);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn warm_up_from(
+        &self,
+        state: &mut EsnState,
+        inputs: &[f64],
+        teacher: Option<&[f64]>,
+    ) -> Result<()> {
+        self.check_state(state)?;
         if self.config.inputs() == 0 && teacher.is_none() {
             return Err(Error::InvalidParameter {
                 name: "teacher",
@@ -54,16 +84,16 @@ impl Esn {
         }
         let steps = self.check_sequence(inputs, teacher)?;
         let (m, o) = (self.config.inputs(), self.config.outputs);
-        let mut state = self.zero_state();
-        let mut fed_back = vec![0.0; o];
+        let mut work = state.clone();
+        let mut fed_back = work.last_output.clone();
         let mut output = vec![0.0; o];
         for t in 0..steps {
             let u = &inputs[t * m..(t + 1) * m];
-            self.advance(&mut state, u, &fed_back);
+            self.advance(&mut work, u, &fed_back);
             match teacher {
                 Some(y) => {
                     // No output is computed to catch a diverged state here: check it.
-                    if crate::simd::first_non_finite_f64(state.reservoir.as_slice()).is_some() {
+                    if crate::simd::first_non_finite_f64(work.reservoir.as_slice()).is_some() {
                         return Err(Error::NotFinite {
                             what: "warm-up state (the reservoir diverged; index = the step)",
                             index: t,
@@ -72,7 +102,7 @@ impl Esn {
                     fed_back.copy_from_slice(&y[t * o..(t + 1) * o]);
                 }
                 None => {
-                    self.output_into(state.reservoir.as_slice(), u, &mut output);
+                    self.output_into(work.reservoir.as_slice(), u, &mut output);
                     if crate::simd::first_non_finite_f64(&output).is_some() {
                         return Err(diverged(t));
                     }
@@ -80,8 +110,9 @@ impl Esn {
                 }
             }
         }
-        state.last_output = fed_back;
-        Ok(state)
+        work.last_output = fed_back;
+        *state = work;
+        Ok(())
     }
 
     /// Open-loop prediction: for each given input u(t) (row-major T × m), one update (fed

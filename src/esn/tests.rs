@@ -546,6 +546,49 @@ fn rls_without_forgetting_is_the_ridge_solution_with_lambda_one_over_delta() {
 }
 
 #[test]
+fn warming_up_in_pieces_equals_warming_up_whole() {
+    // Trained, with feedback and two outputs: the carried value matters at the seam.
+    let (esn, data) = fit_with_learner(EsnLearner::Ridge);
+    let (u, y) = (&data[0].0, &data[0].1);
+    let (m, o, split) = (2, 2, 17);
+    for teacher in [true, false] {
+        let whole = esn.warm_up(u, teacher.then_some(&y[..])).unwrap();
+        let mut pieces = esn
+            .warm_up(&u[..split * m], teacher.then_some(&y[..split * o]))
+            .unwrap();
+        esn.warm_up_from(
+            &mut pieces,
+            &u[split * m..],
+            teacher.then_some(&y[split * o..]),
+        )
+        .unwrap();
+        assert_eq!(pieces, whole, "teacher: {teacher}");
+        assert_ne!(whole, esn.zero_state());
+    }
+    // A bad chunk, or a state of another network, leaves the state as it was.
+    let mut state = esn.warm_up(&u[..split * m], Some(&y[..split * o])).unwrap();
+    let before = state.clone();
+    let mut bad = u[split * m..].to_vec();
+    bad[3] = f64::NAN;
+    assert!(matches!(
+        esn.warm_up_from(&mut state, &bad, None),
+        Err(Error::NotFinite { .. })
+    ));
+    assert_eq!(state, before);
+    let other = EsnConfig {
+        outputs: 1,
+        ..small_config()
+    }
+    .build(&mut seeded_rng(4))
+    .unwrap();
+    let mut foreign = other.zero_state();
+    assert!(matches!(
+        esn.warm_up_from(&mut foreign, &u[..m], None),
+        Err(Error::DimensionMismatch { .. })
+    ));
+}
+
+#[test]
 fn online_fits_report_their_samples_weight_and_learner() {
     use crate::readout::SolverUsed;
     let rls = RlsConfig {
