@@ -42,7 +42,11 @@
 //! feedback (teacher-forced in training) and seeded state noise are options of
 //! [`EsnConfig`]. [`datasets`] generates the usual benchmarks (Mackey–Glass, NARMA,
 //! Lorenz, Rössler, Hénon, logistic) and [`metrics`] scores forecasts (NRMSE with a
-//! chosen normalization, NRMSE at a horizon, valid prediction time). The
+//! chosen normalization, NRMSE at a horizon, valid prediction time). For a stream that
+//! arrives in chunks, [`warm_up_from`](Esn::warm_up_from) continues from a state and
+//! [`harvest`](Esn::harvest) returns the readout's features, so any
+//! [`Trainer`](readout::Trainer) (RLS, LMS, ridge) can learn chunk by chunk and
+//! [`set_readout`](Esn::set_readout) installs the result. The
 //! `mackey_glass` and `forecast` examples run the standard experiments.
 //!
 //! ```

@@ -74,6 +74,81 @@ impl Esn {
         inputs: &[f64],
         teacher: Option<&[f64]>,
     ) -> Result<()> {
+        let steps = self.check_drive(state, inputs, teacher)?;
+        self.drive_from(state, inputs, teacher, steps, |_, _| {})
+    }
+
+    /// The readout's features `[x(t); u(t)]` (u only with
+    /// [`input_to_readout`](super::EsnConfig::input_to_readout); row-major T × F, F =
+    /// [`EsnConfig::features`](super::EsnConfig::features)) of every step of a
+    /// [`warm_up_from`](Self::warm_up_from) on `inputs`, which advances `state`. From the
+    /// zero state with the targets as teacher, these are the rows [`fit`](Self::fit)
+    /// sums (before it drops the washout and adds its training noise, if any). With a
+    /// [`Trainer`](crate::readout::Trainer) and [`set_readout`](Self::set_readout) this
+    /// trains a readout on a stream, chunk by chunk, or by any other method.
+    /// O(T · (nnz(W) + n · (m + o))).
+    ///
+    /// # Errors
+    /// As [`warm_up_from`](Self::warm_up_from), plus [`Error::TooLarge`] if the T × F
+    /// features cannot be allocated. `state` is only updated on success.
+    ///
+    /// ```
+    /// use resq::readout::{Rls, RlsConfig, Trainer};
+    /// use resq::{EsnConfig, ReservoirConfig};
+    /// let config = EsnConfig {
+    ///     reservoir: ReservoirConfig { units: 40, inputs: 1, ..EsnConfig::default().reservoir },
+    ///     ..EsnConfig::default()
+    /// };
+    /// let mut esn = config.build(&mut resq::seeded_rng(0))?;
+    /// let s: Vec<f64> = (0..401).map(|t| (t as f64 * 0.2).sin()).collect();
+    /// // Online: 4 chunks of 100 steps, RLS updated after each.
+    /// let mut rls = Rls::new(esn.config().features(), 1, RlsConfig::default())?;
+    /// let mut state = esn.zero_state();
+    /// for c in 0..4 {
+    ///     let (u, y) = (&s[c * 100..(c + 1) * 100], &s[c * 100 + 1..=(c + 1) * 100]);
+    ///     let features = esn.harvest(&mut state, u, Some(y))?;
+    ///     rls.train_batch(&features, y)?;
+    ///     esn.set_readout(rls.readout()?)?;
+    /// }
+    /// let next = esn.predict(&mut state, &s[400..])?; // one step ahead of s(400)
+    /// assert!((next[0] - (400.0 * 0.2f64 + 0.2).sin()).abs() < 1e-2);
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn harvest(
+        &self,
+        state: &mut EsnState,
+        inputs: &[f64],
+        teacher: Option<&[f64]>,
+    ) -> Result<Vec<f64>> {
+        let f = self.config.features();
+        let steps = self.check_drive(state, inputs, teacher)?;
+        let len = steps.checked_mul(f);
+        let too_large = || Error::TooLarge {
+            what: "harvested features",
+            requested_bytes: crate::memory::bytes_of::<f64>(crate::memory::product(steps, f)),
+        };
+        let mut features = Vec::new();
+        features
+            .try_reserve_exact(len.ok_or_else(too_large)?)
+            .map_err(|_| too_large())?;
+        let input_to_readout = self.config.input_to_readout;
+        self.drive_from(state, inputs, teacher, steps, |x, u| {
+            features.extend_from_slice(x);
+            if input_to_readout {
+                features.extend_from_slice(u);
+            }
+        })?;
+        Ok(features)
+    }
+
+    /// The checks of [`warm_up_from`](Self::warm_up_from) before it drives anything;
+    /// returns the number of steps.
+    fn check_drive(
+        &self,
+        state: &EsnState,
+        inputs: &[f64],
+        teacher: Option<&[f64]>,
+    ) -> Result<usize> {
         self.check_state(state)?;
         if self.config.inputs() == 0 && teacher.is_none() {
             return Err(Error::InvalidParameter {
@@ -82,7 +157,20 @@ impl Esn {
                 expected: "the prefix's targets when the network has no inputs",
             });
         }
-        let steps = self.check_sequence(inputs, teacher)?;
+        self.check_sequence(inputs, teacher)
+    }
+
+    /// The loop of [`warm_up_from`](Self::warm_up_from) over `steps` checked steps
+    /// ([`check_drive`](Self::check_drive)): `visit(x(t), u(t))` after every update
+    /// that passed. `state` is only updated on success.
+    fn drive_from(
+        &self,
+        state: &mut EsnState,
+        inputs: &[f64],
+        teacher: Option<&[f64]>,
+        steps: usize,
+        mut visit: impl FnMut(&[f64], &[f64]),
+    ) -> Result<()> {
         let (m, o) = (self.config.inputs(), self.config.outputs);
         let mut work = state.clone();
         let mut fed_back = work.last_output.clone();
@@ -109,6 +197,7 @@ impl Esn {
                     fed_back.copy_from_slice(&output);
                 }
             }
+            visit(work.reservoir.as_slice(), u);
         }
         work.last_output = fed_back;
         *state = work;

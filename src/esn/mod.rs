@@ -61,8 +61,10 @@ use crate::{Error, Readout, Reservoir, Result, State};
 /// features `[x(t); u(t)]` (see the [module docs](self) for the equations).
 ///
 /// Built untrained by [`EsnConfig::build`] (the readout is zero), trained by
-/// [`fit`](Self::fit), run by [`warm_up`](Self::warm_up), [`predict`](Self::predict) and
-/// [`generate`](Self::generate). Serializable (feature `serde`); loading checks every
+/// [`fit`](Self::fit) (or by any [`Trainer`](crate::readout::Trainer) on
+/// [`harvest`](Self::harvest)ed features, then [`set_readout`](Self::set_readout)), run by
+/// [`warm_up`](Self::warm_up) / [`warm_up_from`](Self::warm_up_from),
+/// [`predict`](Self::predict) and [`generate`](Self::generate). Serializable (feature `serde`); loading checks every
 /// shape and value, and the checksums of the reservoir, the readout and the feedback
 /// scaling (see [`io`](crate::io)).
 ///
@@ -208,6 +210,47 @@ impl Esn {
         &self.readout
     }
 
+    /// Replaces the readout, e.g. with one trained on [`harvest`](Self::harvest)ed
+    /// features by a [`Trainer`](crate::readout::Trainer) or by hand.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if it does not map
+    /// [`features`](EsnConfig::features) to [`outputs`](EsnConfig::outputs) values;
+    /// [`Error::InvalidParameter`] (`readout`) for a non-zero intercept when the
+    /// configured learner fits none (the model's file could not be loaded). The readout
+    /// is unchanged on error.
+    ///
+    /// ```
+    /// let mut esn = resq::EsnConfig::default().build(&mut resq::seeded_rng(0))?;
+    /// let mut weights = vec![0.0; 401];
+    /// weights[400] = 1.0; // the input feature: ŷ(t) = u(t)
+    /// esn.set_readout(resq::Readout::new(weights, vec![0.0])?)?;
+    /// assert_eq!(esn.predict(&mut esn.zero_state(), &[0.25])?, vec![0.25]);
+    /// assert!(esn.set_readout(resq::Readout::zeros(3, 1)).is_err());
+    /// # Ok::<(), resq::Error>(())
+    /// ```
+    pub fn set_readout(&mut self, readout: Readout) -> Result<()> {
+        match readout_mismatch(&self.config, &readout) {
+            Some(ReadoutMismatch::Shape) => {
+                check_len(
+                    "readout features",
+                    self.config.features(),
+                    readout.n_features(),
+                )?;
+                check_len("readout outputs", self.config.outputs, readout.n_outputs())
+            }
+            Some(ReadoutMismatch::Intercept) => Err(Error::InvalidParameter {
+                name: "readout",
+                value: format!("intercept {:?}", readout.intercept()),
+                expected: "zeros (the configured learner fits no intercept)",
+            }),
+            None => {
+                self.readout = readout;
+                Ok(())
+            }
+        }
+    }
+
     /// x = 0 and a zero fed-back value: the state every training sequence starts from.
     ///
     /// ```
@@ -275,6 +318,26 @@ impl Esn {
             }
             *y = value;
         }
+    }
+}
+
+/// How a readout does not fit a network's config.
+enum ReadoutMismatch {
+    /// Not features × outputs.
+    Shape,
+    /// A non-zero intercept where the learner fits none.
+    Intercept,
+}
+
+fn readout_mismatch(config: &EsnConfig, readout: &Readout) -> Option<ReadoutMismatch> {
+    if readout.n_features() != config.features() || readout.n_outputs() != config.outputs {
+        Some(ReadoutMismatch::Shape)
+    } else if !config.learner.fits_intercept(&config.ridge)
+        && readout.intercept().iter().any(|&b| b != 0.0)
+    {
+        Some(ReadoutMismatch::Intercept)
+    } else {
+        None
     }
 }
 

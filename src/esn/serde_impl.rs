@@ -1,6 +1,6 @@
 //! Serialization of a trained [`Esn`], validated on load.
 
-use super::{Esn, EsnConfig};
+use super::{Esn, EsnConfig, ReadoutMismatch, readout_mismatch};
 use crate::error::invalid_model;
 use crate::{Error, Readout, Reservoir};
 
@@ -87,8 +87,8 @@ impl Esn {
                 "a different reservoir configuration",
             ));
         }
-        if readout.n_features() != config.features() || readout.n_outputs() != config.outputs {
-            return Err(invalid_model(
+        match readout_mismatch(&config, &readout) {
+            Some(ReadoutMismatch::Shape) => Err(invalid_model(
                 "esn",
                 "readout",
                 format!(
@@ -97,18 +97,14 @@ impl Esn {
                     config.outputs
                 ),
                 format!("{} × {}", readout.n_features(), readout.n_outputs()),
-            ));
-        }
-        if !config.learner.fits_intercept(&config.ridge)
-            && readout.intercept().iter().any(|&b| b != 0.0)
-        {
-            return Err(invalid_model(
+            )),
+            Some(ReadoutMismatch::Intercept) => Err(invalid_model(
                 "esn",
                 "readout.intercept",
                 "zeros (the learner fits no intercept)",
                 "a non-zero intercept",
-            ));
+            )),
+            None => Ok(Esn::assemble(config, reservoir, readout)),
         }
-        Ok(Esn::assemble(config, reservoir, readout))
     }
 }

@@ -589,6 +589,81 @@ fn warming_up_in_pieces_equals_warming_up_whole() {
 }
 
 #[test]
+fn harvested_features_are_the_rows_fit_sums_and_train_a_readout_in_chunks() {
+    use crate::readout::Rls;
+    let rls = RlsConfig {
+        forgetting: 0.99,
+        ..RlsConfig::default()
+    };
+    let (esn, data) = fit_with_learner(EsnLearner::Rls(rls));
+    let (u, y) = (&data[0].0, &data[0].1);
+    let (m, o, f, washout) = (2, 2, 14, 3);
+    // From the zero state with the targets as teacher: the hand-harvested rows.
+    let whole = esn.harvest(&mut esn.zero_state(), u, Some(y)).unwrap();
+    let (rows, _) = hand_harvest(&esn, &[(u, y)], false);
+    assert_eq!(whole.len(), u.len() / m * f);
+    assert_eq!(&whole[washout * f..], &rows.concat()[..]);
+    // In chunks: the same rows, and RLS over them the same readout as `fit` on the
+    // one sequence, bit for bit.
+    let mut state = esn.zero_state();
+    let mut trainer = Rls::new(f, o, rls).unwrap();
+    let mut chunks = Vec::new();
+    for (a, b) in [(0, 5), (5, 23), (23, 40)] {
+        let rows = esn
+            .harvest(&mut state, &u[a * m..b * m], Some(&y[a * o..b * o]))
+            .unwrap();
+        let kept = a.max(washout).min(b);
+        trainer
+            .train_batch(&rows[(kept - a) * f..], &y[kept * o..b * o])
+            .unwrap();
+        chunks.extend(rows);
+    }
+    assert_eq!(chunks, whole);
+    let mut refit = esn.clone();
+    refit.fit(&[Sequence::new(u, y)]).unwrap();
+    let mut online = esn.clone();
+    online.set_readout(trainer.readout().unwrap()).unwrap();
+    assert_eq!(online.readout(), refit.readout());
+}
+
+#[test]
+fn set_readout_checks_shape_and_intercept_and_keeps_the_old_one_on_error() {
+    let (mut esn, _) = fit_with_learner(EsnLearner::Ridge);
+    let before = esn.readout().clone();
+    let wrong_features = Readout::new(vec![0.0; 13 * 2], vec![0.0; 2]).unwrap();
+    assert!(matches!(
+        esn.set_readout(wrong_features),
+        Err(Error::DimensionMismatch {
+            what: "readout features",
+            expected: 14,
+            found: 13
+        })
+    ));
+    let wrong_outputs = Readout::new(vec![0.0; 14], vec![0.0]).unwrap();
+    assert!(matches!(
+        esn.set_readout(wrong_outputs),
+        Err(Error::DimensionMismatch {
+            what: "readout outputs",
+            expected: 2,
+            found: 1
+        })
+    ));
+    let mut no_intercept = esn.clone();
+    no_intercept.config.ridge.fit_intercept = false;
+    let with_intercept = Readout::new(vec![0.0; 28], vec![0.5, 0.0]).unwrap();
+    assert!(matches!(
+        no_intercept.set_readout(with_intercept.clone()),
+        Err(Error::InvalidParameter {
+            name: "readout",
+            ..
+        })
+    ));
+    assert_eq!(esn.readout(), &before);
+    esn.set_readout(with_intercept.clone()).unwrap();
+    assert_eq!(esn.readout(), &with_intercept);
+}
+
+#[test]
 fn online_fits_report_their_samples_weight_and_learner() {
     use crate::readout::SolverUsed;
     let rls = RlsConfig {
