@@ -28,6 +28,30 @@ impl Fnv1a {
     }
 }
 
+/// `Ok` unless a file stored a checksum that differs from the one recomputed from what
+/// it loaded (a file without one, written before checksums existed, passes): then the
+/// [`Error::InvalidModel`](crate::Error::InvalidModel) of part `what`, field
+/// `"checksum"`, saying what the hash covers.
+pub(crate) fn verify(
+    what: &'static str,
+    stored: Option<u64>,
+    computed: u64,
+    covers: &str,
+) -> crate::Result<()> {
+    match stored {
+        Some(stored) if stored != computed => Err(crate::io::rejected(
+            what,
+            crate::error::invalid_model(
+                what,
+                "checksum",
+                format!("{computed} (the hash of {covers})"),
+                stored.to_string(),
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -14,12 +14,17 @@
 //! that cannot be read or written is [`Error::Io`]. Saving re-reads what it wrote in
 //! memory first, so it never writes a file that loading would reject.
 //!
-//! Each model file also stores an FNV-1a checksum of what decides its outputs (the
-//! reservoir's dynamics; a readout's weights and intercept; an ESN's feedback scaling
-//! and readout; an agent's action encoding and readout), so a consistent edit — a weight
-//! ×10, a flipped bit that stays finite — is rejected with `field = "checksum"`. Settings
-//! that only steer training (washout, λ, noise, the ε schedule, …) are not covered and may
-//! be edited before a re-fit. Files written before the checksums existed load unchecked.
+//! Each model file also stores an FNV-1a checksum of what decides its outputs (a
+//! reservoir's W, W_in, b, radii, leak rate and activation — not its storage or product
+//! precision, which only change rounding; a readout's weights and intercept; an ESN's
+//! feedback scaling and its two parts' hashes; an agent's action encoding and its two
+//! parts' hashes), so a consistent edit — a weight ×10, a flipped bit that stays finite,
+//! a part moved in from another model of the same shape — is rejected with
+//! `field = "checksum"`. Settings that only steer training (washout, λ, noise, the ε
+//! schedule, …) are not covered and may be edited before a re-fit. Files written before
+//! the checksums existed load unchecked. The checksum is a `u64`: a format or tool that
+//! cannot hold one exactly (TOML, or a JSON tool that reads numbers as doubles) breaks
+//! the file; JSON through this module keeps it.
 //!
 //! ```
 //! use resq::{ReservoirConfig, Reservoir, io};

@@ -446,6 +446,24 @@ fn edited_readouts_feedback_and_actions_are_caught_by_the_checksums() {
     swapped["readout"] = to_value(fitted.readout());
     assert!(load::<Readout>(&swapped["readout"]).is_ok());
     assert_eq!(rejected_field(load::<resq::Esn>(&swapped)), "checksum");
+    // So is a reservoir of the same config from another seed.
+    let mut swapped = to_value(&esn);
+    swapped["reservoir"] = to_value(fitted.reservoir());
+    assert!(load::<Reservoir>(&swapped["reservoir"]).is_ok());
+    assert_eq!(rejected_field(load::<resq::Esn>(&swapped)), "checksum");
+    let other_agent = TrainedAgent::new(
+        trained.config().clone(),
+        trained
+            .config()
+            .reservoir
+            .build(&mut seeded_rng(77))
+            .unwrap(),
+        trained.readout().clone(),
+    )
+    .unwrap();
+    let mut swapped = agent.clone();
+    swapped["reservoir"] = to_value(other_agent.reservoir());
+    assert_eq!(rejected_field(load::<TrainedAgent>(&swapped)), "checksum");
     let mut actions = agent.clone();
     actions["config"]["actions"]["Scalar"][0] = json!(-0.5);
     assert_eq!(rejected_field(load::<TrainedAgent>(&actions)), "checksum");

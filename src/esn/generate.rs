@@ -83,7 +83,8 @@ impl Esn {
     /// [`EsnConfig::features`](super::EsnConfig::features)) of every step of a
     /// [`warm_up_from`](Self::warm_up_from) on `inputs`, which advances `state`. From the
     /// zero state with the targets as teacher, these are the rows [`fit`](Self::fit)
-    /// sums (before it drops the washout and adds its training noise, if any). With a
+    /// sums before it drops the washout, when [`state_noise`](super::EsnConfig::state_noise)
+    /// is 0 (training noise enters the state, and so every later row). With a
     /// [`Trainer`](crate::readout::Trainer) and [`set_readout`](Self::set_readout) this
     /// trains a readout on a stream, chunk by chunk, or by any other method.
     /// O(T · (nnz(W) + n · (m + o))).

@@ -88,8 +88,8 @@ use crate::{Error, Readout, Reservoir, Result, State};
 #[derive(Debug, Clone)]
 #[cfg_attr(
     feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
-    serde(into = "serde_impl::EsnData", try_from = "serde_impl::EsnData")
+    derive(serde::Deserialize),
+    serde(try_from = "serde_impl::EsnData")
 )]
 pub struct Esn {
     config: EsnConfig,

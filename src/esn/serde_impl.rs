@@ -6,7 +6,7 @@ use crate::{Error, Readout, Reservoir};
 
 /// The stored form: the configuration, the reservoir and the readout (each of which
 /// validates itself), checked against each other on load.
-#[derive(serde::Serialize, serde::Deserialize)]
+#[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct EsnData {
     // Validated by `Esn::from_parts`, whose errors name the model.
@@ -20,15 +20,24 @@ pub(super) struct EsnData {
     checksum: Option<u64>,
 }
 
-impl From<Esn> for EsnData {
-    fn from(esn: Esn) -> Self {
-        let checksum = Some(checksum(&esn.config, &esn.readout));
-        EsnData {
-            config: esn.config,
-            reservoir: esn.reservoir,
-            readout: esn.readout,
-            checksum,
+/// The stored form, borrowed (saving copies nothing).
+#[derive(serde::Serialize)]
+struct StoredEsn<'a> {
+    config: &'a EsnConfig,
+    reservoir: &'a Reservoir,
+    readout: &'a Readout,
+    checksum: u64,
+}
+
+impl serde::Serialize for Esn {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        StoredEsn {
+            config: &self.config,
+            reservoir: &self.reservoir,
+            readout: &self.readout,
+            checksum: checksum(self),
         }
+        .serialize(serializer)
     }
 }
 
@@ -38,35 +47,27 @@ impl TryFrom<EsnData> for Esn {
     fn try_from(data: EsnData) -> Result<Self, Error> {
         let esn = Esn::from_parts(data.config, data.reservoir, data.readout)
             .map_err(|e| crate::io::rejected("esn", e))?;
-        let computed = checksum(&esn.config, &esn.readout);
-        match data.checksum {
-            Some(stored) if stored != computed => Err(crate::io::rejected(
-                "esn",
-                invalid_model(
-                    "esn",
-                    "checksum",
-                    format!("{computed} (the hash of the outputs, feedback and readout)"),
-                    stored.to_string(),
-                ),
-            )),
-            _ => Ok(esn),
-        }
+        let covers = "the outputs, feedback, reservoir and readout";
+        crate::checksum::verify("esn", data.checksum, checksum(&esn), covers)?;
+        Ok(esn)
     }
 }
 
-/// FNV-1a over what determines the model's outputs beside the reservoir (whose file
-/// part has a checksum of its own): the output count, whether the readout reads the
-/// input, the feedback scaling (which multiplies the fed-back value), and the readout's
-/// own hash, so that a readout taken from another model of the same shape is caught.
-/// The training-only settings (washout, ridge, noise, learner, `sum_parts`) are left
-/// out: they may be edited before a re-fit.
-fn checksum(config: &EsnConfig, readout: &Readout) -> u64 {
+/// FNV-1a over what determines the model's outputs beyond what its parts' own
+/// checksums cover: the output count, whether the readout reads the input, the feedback
+/// scaling (which multiplies the fed-back value), and the reservoir's and the readout's
+/// hashes, so that a part taken from another model of the same shape is caught. The
+/// training-only settings (washout, λ, noise, `sum_parts`) are left out: they may be
+/// edited before a re-fit.
+fn checksum(esn: &Esn) -> u64 {
+    let config = &esn.config;
     let mut hash = crate::checksum::Fnv1a::new();
     hash.words([
         config.outputs as u64,
         u64::from(config.input_to_readout),
         config.feedback_scaling.map_or(u64::MAX, f64::to_bits),
-        readout.checksum(),
+        esn.reservoir.dynamics_checksum(),
+        esn.readout.checksum(),
     ]);
     hash.finish()
 }

@@ -658,6 +658,7 @@ fn set_readout_checks_shape_and_intercept_and_keeps_the_old_one_on_error() {
             ..
         })
     ));
+    assert_eq!(no_intercept.readout(), &before);
     assert_eq!(esn.readout(), &before);
     esn.set_readout(with_intercept.clone()).unwrap();
     assert_eq!(esn.readout(), &with_intercept);

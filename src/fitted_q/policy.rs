@@ -313,11 +313,8 @@ pub(super) fn check_env_fits<E: Environment + ?Sized>(
 /// assert_eq!(a, b);
 /// ```
 #[derive(Debug, Clone)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(try_from = "TrainedAgentData", into = "TrainedAgentData")
-)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(try_from = "TrainedAgentData"))]
 pub struct TrainedAgent {
     pub(super) config: FittedQConfig,
     pub(super) reservoir: Reservoir,
@@ -325,11 +322,11 @@ pub struct TrainedAgent {
 }
 
 #[cfg(feature = "serde")]
-#[derive(serde::Serialize, serde::Deserialize)]
+#[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TrainedAgentData {
     // Validated by `TrainedAgent::new`, whose errors name the agent.
-    #[serde(with = "FittedQConfig")]
+    #[serde(deserialize_with = "FittedQConfig::deserialize")]
     config: FittedQConfig,
     reservoir: Reservoir,
     readout: Readout,
@@ -339,16 +336,29 @@ struct TrainedAgentData {
     checksum: Option<u64>,
 }
 
+/// The stored form, borrowed (saving copies nothing).
 #[cfg(feature = "serde")]
-impl From<TrainedAgent> for TrainedAgentData {
-    fn from(agent: TrainedAgent) -> Self {
-        let checksum = Some(agent.checksum());
-        TrainedAgentData {
-            config: agent.config,
-            reservoir: agent.reservoir,
-            readout: agent.readout,
-            checksum,
+#[derive(serde::Serialize)]
+struct StoredAgent<'a> {
+    config: &'a FittedQConfig,
+    reservoir: &'a Reservoir,
+    readout: &'a Readout,
+    checksum: u64,
+}
+
+#[cfg(feature = "serde")]
+impl serde::Serialize for TrainedAgent {
+    fn serialize<S: serde::Serializer>(
+        &self,
+        serializer: S,
+    ) -> std::result::Result<S::Ok, S::Error> {
+        StoredAgent {
+            config: &self.config,
+            reservoir: &self.reservoir,
+            readout: &self.readout,
+            checksum: self.checksum(),
         }
+        .serialize(serializer)
     }
 }
 
@@ -359,25 +369,17 @@ impl TryFrom<TrainedAgentData> for TrainedAgent {
         const WHAT: &str = "trained agent";
         let agent = TrainedAgent::new(d.config, d.reservoir, d.readout)
             .map_err(|e| crate::io::rejected(WHAT, e))?;
-        match d.checksum {
-            Some(stored) if stored != agent.checksum() => Err(crate::io::rejected(
-                WHAT,
-                crate::error::invalid_model(
-                    WHAT,
-                    "checksum",
-                    format!("{} (the hash of the actions and readout)", agent.checksum()),
-                    stored.to_string(),
-                ),
-            )),
-            _ => Ok(agent),
-        }
+        let covers = "the actions, reservoir and readout";
+        crate::checksum::verify(WHAT, d.checksum, agent.checksum(), covers)?;
+        Ok(agent)
     }
 }
 
 #[cfg(feature = "serde")]
 impl TrainedAgent {
-    /// FNV-1a over what decides the greedy policy beside the reservoir (whose file part
-    /// has a checksum of its own): the action encoding and the readout's own hash. The
+    /// FNV-1a over what decides the greedy policy beyond its parts' own checksums: the
+    /// action encoding and the reservoir's and the readout's hashes (so that a part from
+    /// another agent of the same shape is caught). The
     /// learning settings (ε schedule, window, ridge, …) are left out: the policy does
     /// not read them.
     fn checksum(&self) -> u64 {
@@ -389,7 +391,7 @@ impl TrainedAgent {
             }
             ActionEncoding::OneHot(n) => hash.words([1, *n as u64]),
         }
-        hash.words([self.readout.checksum()]);
+        hash.words([self.reservoir.dynamics_checksum(), self.readout.checksum()]);
         hash.finish()
     }
 }

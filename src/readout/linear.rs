@@ -21,11 +21,8 @@ use faer::{Accum, MatMut, MatRef, Par};
 /// # Ok::<(), resq::Error>(())
 /// ```
 #[derive(Debug, Clone)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(try_from = "ReadoutMirror", into = "ReadoutMirror")
-)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(try_from = "ReadoutMirror"))]
 pub struct Readout {
     n_features: usize,
     weights: Vec<f64>,
@@ -42,7 +39,7 @@ impl PartialEq for Readout {
 }
 
 #[cfg(feature = "serde")]
-#[derive(serde::Serialize, serde::Deserialize)]
+#[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ReadoutMirror {
     n_features: usize,
@@ -54,16 +51,29 @@ struct ReadoutMirror {
     checksum: Option<u64>,
 }
 
+/// The stored form, borrowed (saving copies nothing).
 #[cfg(feature = "serde")]
-impl From<Readout> for ReadoutMirror {
-    fn from(r: Readout) -> Self {
-        let checksum = Some(r.checksum());
-        ReadoutMirror {
-            n_features: r.n_features,
-            weights: r.weights,
-            intercept: r.intercept,
-            checksum,
+#[derive(serde::Serialize)]
+struct StoredReadout<'a> {
+    n_features: usize,
+    weights: &'a [f64],
+    intercept: &'a [f64],
+    checksum: u64,
+}
+
+#[cfg(feature = "serde")]
+impl serde::Serialize for Readout {
+    fn serialize<S: serde::Serializer>(
+        &self,
+        serializer: S,
+    ) -> std::result::Result<S::Ok, S::Error> {
+        StoredReadout {
+            n_features: self.n_features,
+            weights: &self.weights,
+            intercept: &self.intercept,
+            checksum: self.checksum(),
         }
+        .serialize(serializer)
     }
 }
 
@@ -80,21 +90,9 @@ impl TryFrom<ReadoutMirror> for Readout {
             FitDiagnostics::NOT_FITTED,
         )
         .map_err(|e| crate::io::rejected("readout", e))?;
-        match m.checksum {
-            Some(stored) if stored != readout.checksum() => Err(crate::io::rejected(
-                "readout",
-                crate::error::invalid_model(
-                    "readout",
-                    "checksum",
-                    format!(
-                        "{} (the hash of the weights and intercept)",
-                        readout.checksum()
-                    ),
-                    stored.to_string(),
-                ),
-            )),
-            _ => Ok(readout),
-        }
+        let covers = "the weights and intercept";
+        crate::checksum::verify("readout", m.checksum, readout.checksum(), covers)?;
+        Ok(readout)
     }
 }
 

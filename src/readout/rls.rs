@@ -400,8 +400,9 @@ impl Trainer for Rls {
         let total_weight = if lambda == 1.0 {
             t
         } else {
-            // (1 − λᵀ) / (1 − λ), with both differences computed without cancellation.
-            -(t * lambda.ln()).exp_m1() / -(lambda.ln()).exp_m1()
+            // (1 − λᵀ) / (1 − λ): λᵀ near 1 would cancel in 1 − λᵀ, so through exp_m1
+            // (1 − λ itself is exact for λ ≥ 1/2, by Sterbenz's lemma).
+            -(t * lambda.ln()).exp_m1() / (1.0 - lambda)
         };
         let diagnostics = FitDiagnostics::online(self.samples, total_weight, SolverUsed::Rls);
         split_weights(&self.w, self.n_features, self.dim, diagnostics)

@@ -200,6 +200,21 @@ fn kernel_bytes(config: &ReservoirConfig, w: &Csr) -> u128 {
         .saturating_add(bytes_of::<f64>(product(n, config.inputs)))
 }
 
+impl Reservoir {
+    /// The file checksum without the lazily computed effective radius (which a file may
+    /// or may not hold): what the ESN and agent files bind their parts with.
+    pub(crate) fn dynamics_checksum(&self) -> u64 {
+        checksum(
+            &self.config,
+            &self.w,
+            &self.w_in,
+            &self.bias,
+            self.rho,
+            None,
+        )
+    }
+}
+
 /// FNV-1a (64 bit) over the bits of everything that determines the dynamics, in a fixed
 /// order: the shape, α, the activation, the target radius, W, W_in, b and both radii.
 /// O(nnz + n · inputs).
