@@ -548,11 +548,8 @@ fn effective_radius(w: &Csr, rho: f64, alpha: f64, method: SpectralMethod) -> Re
 #[derive(Debug, Clone)]
 #[cfg_attr(
     feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
-    serde(
-        into = "serde_impl::ReservoirData",
-        try_from = "serde_impl::ReservoirData"
-    )
+    derive(serde::Deserialize),
+    serde(try_from = "serde_impl::ReservoirData")
 )]
 pub struct Reservoir {
     config: ReservoirConfig,

@@ -24,7 +24,7 @@ const RADIUS_TOLERANCE: f64 = 1e-6;
 
 const WHAT: &str = "reservoir";
 
-#[derive(Serialize, Deserialize)]
+#[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct ReservoirData {
     // Checked by the reservoir's validation, which names its fields `config.…`.
@@ -41,7 +41,7 @@ pub(super) struct ReservoirData {
     checksum: Option<u64>,
 }
 
-#[derive(Serialize, Deserialize)]
+#[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CsrData {
     rows: usize,
@@ -51,32 +51,47 @@ struct CsrData {
     values: Vec<f64>,
 }
 
-impl From<Reservoir> for ReservoirData {
-    fn from(r: Reservoir) -> Self {
-        let effective = r.effective_rho.get().copied();
-        let checksum = checksum(&r.config, &r.w, &r.w_in, &r.bias, r.rho, effective);
-        let Csr {
-            rows,
-            cols,
-            row_ptr,
-            col_idx,
-            values,
-        } = r.w;
-        Self {
-            config: r.config,
-            weights: CsrData {
-                rows,
-                cols,
-                row_ptr,
-                col_idx,
-                values,
+/// The stored form, borrowed: saving a large reservoir copies none of its arrays.
+#[derive(Serialize)]
+struct StoredReservoir<'a> {
+    config: &'a ReservoirConfig,
+    weights: StoredCsr<'a>,
+    input_weights: &'a [f64],
+    bias: &'a [f64],
+    spectral_radius: f64,
+    effective_spectral_radius: Option<f64>,
+    checksum: u64,
+}
+
+#[derive(Serialize)]
+struct StoredCsr<'a> {
+    rows: usize,
+    cols: usize,
+    row_ptr: &'a [usize],
+    col_idx: &'a [u32],
+    values: &'a [f64],
+}
+
+impl Serialize for Reservoir {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let effective = self.effective_rho.get().copied();
+        let w = &self.w;
+        StoredReservoir {
+            config: &self.config,
+            weights: StoredCsr {
+                rows: w.rows,
+                cols: w.cols,
+                row_ptr: &w.row_ptr,
+                col_idx: &w.col_idx,
+                values: &w.values,
             },
-            input_weights: r.w_in,
-            bias: r.bias,
-            spectral_radius: r.rho,
+            input_weights: &self.w_in,
+            bias: &self.bias,
+            spectral_radius: self.rho,
             effective_spectral_radius: effective,
-            checksum: Some(checksum),
+            checksum: checksum(&self.config, w, &self.w_in, &self.bias, self.rho, effective),
         }
+        .serialize(serializer)
     }
 }
 
