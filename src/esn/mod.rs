@@ -64,9 +64,9 @@ use crate::{Error, Readout, Reservoir, Result, State};
 /// [`fit`](Self::fit) (or by any [`Trainer`](crate::readout::Trainer) on
 /// [`harvest`](Self::harvest)ed features, then [`set_readout`](Self::set_readout)), run by
 /// [`warm_up`](Self::warm_up) / [`warm_up_from`](Self::warm_up_from),
-/// [`predict`](Self::predict) and [`generate`](Self::generate). Serializable (feature `serde`); loading checks every
-/// shape and value, and the checksums of the reservoir, the readout and the feedback
-/// scaling (see [`io`](crate::io)).
+/// [`predict`](Self::predict) and [`generate`](Self::generate). Serializable (feature
+/// `serde`); loading checks every shape and value, and the checksums of the reservoir,
+/// the readout and the feedback scaling (see [`io`](crate::io)).
 ///
 /// ```
 /// use resq::{EsnConfig, ReservoirConfig, Sequence};

@@ -16,7 +16,7 @@ pub(super) struct EsnData {
     readout: Readout,
     /// FNV-1a hash ([`checksum`]) of what the parts' own checks leave out; absent in
     /// files written before it existed, which load without it.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     checksum: Option<u64>,
 }
 

@@ -332,7 +332,7 @@ struct TrainedAgentData {
     readout: Readout,
     /// FNV-1a hash ([`TrainedAgent::checksum`]); absent in files written before it
     /// existed, which load without it.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     checksum: Option<u64>,
 }
 
@@ -379,9 +379,8 @@ impl TryFrom<TrainedAgentData> for TrainedAgent {
 impl TrainedAgent {
     /// FNV-1a over what decides the greedy policy beyond its parts' own checksums: the
     /// action encoding and the reservoir's and the readout's hashes (so that a part from
-    /// another agent of the same shape is caught). The
-    /// learning settings (ε schedule, window, ridge, …) are left out: the policy does
-    /// not read them.
+    /// another agent of the same shape is caught). The learning settings (ε schedule,
+    /// window, ridge, …) are left out: the policy does not read them.
     fn checksum(&self) -> u64 {
         let mut hash = crate::checksum::Fnv1a::new();
         match &self.config.actions {

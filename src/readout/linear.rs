@@ -47,7 +47,7 @@ struct ReadoutMirror {
     intercept: Vec<f64>,
     /// FNV-1a hash of the three fields above ([`Readout::checksum`]); absent in files
     /// written before it existed, which load unchecked.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     checksum: Option<u64>,
 }
 

@@ -37,7 +37,7 @@ pub(super) struct ReservoirData {
     /// `None` (null) if it had not been computed yet: it is then computed on first use.
     effective_spectral_radius: Option<f64>,
     /// FNV-1a hash of the dynamics ([`checksum`]); absent in files of resq 0.1.0.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     checksum: Option<u64>,
 }
 
