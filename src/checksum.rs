@@ -72,6 +72,8 @@ mod tests {
             bytes.0 = (bytes.0 ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
         }
         assert_eq!(word.finish(), bytes.finish());
+        // FNV-1a 64 of 61 00 00 00 00 00 00 00, worked out separately (a Python loop).
+        assert_eq!(word.finish(), 0x6926_124a_7b14_33c4);
         let mut signed = Fnv1a::new();
         signed.floats(&[-0.0]);
         let mut unsigned = Fnv1a::new();

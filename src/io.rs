@@ -15,8 +15,9 @@
 //! memory first, so it never writes a file that loading would reject.
 //!
 //! Each model file also stores an FNV-1a checksum of what decides its outputs (a
-//! reservoir's W, W_in, b, radii, leak rate and activation — not its storage or product
-//! precision, which only change rounding; a readout's weights and intercept; an ESN's
+//! reservoir's W, W_in, b, radii, leak rate, activation, product precision and weight
+//! storage — the last two change only the rounding, which a closed loop can amplify; a
+//! readout's weights and intercept; an ESN's
 //! feedback scaling and its two parts' hashes; an agent's action encoding and its two
 //! parts' hashes), so a consistent edit — a weight ×10, a flipped bit that stays finite,
 //! a part moved in from another model of the same shape — is rejected with

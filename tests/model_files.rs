@@ -250,6 +250,22 @@ fn an_edited_leak_rate_is_caught_by_the_checksum() {
 }
 
 #[test]
+fn a_switched_product_precision_or_storage_is_caught_by_the_checksum() {
+    // Both only change the rounding, but a closed loop amplifies rounding.
+    let file = to_value(&small_reservoir());
+    assert_eq!(file["config"]["precision"], json!("F32"));
+    assert_eq!(file["config"]["storage"], json!("Auto"));
+    for (field, value) in [("precision", "F64"), ("storage", "Dense")] {
+        let mut edited = file.clone();
+        edited["config"][field] = json!(value);
+        assert_eq!(rejected_field(load::<Reservoir>(&edited)), "checksum");
+        // The edit itself is valid: without the checksum (a file of 0.1.0) it loads.
+        let legacy: Reservoir = load(&without_checksum(edited)).unwrap();
+        assert_ne!(legacy.config(), small_reservoir().config());
+    }
+}
+
+#[test]
 fn builds_with_non_finite_draws_are_errors_so_nothing_unloadable_is_saved() {
     for (field, config) in [
         (
@@ -316,6 +332,17 @@ fn trained_agent() -> (TrainedAgent, CuedTMaze) {
     let mut agent = FittedQ::new(config, &env).unwrap();
     agent.run(&mut env_run, 400, &mut ()).unwrap();
     (agent.trained(), env)
+}
+
+/// Both agents' greedy evaluations on the same environment and seed are equal.
+fn assert_same_greedy_runs(a: &TrainedAgent, b: &TrainedAgent, env: &CuedTMaze) {
+    let evaluate = |agent: &TrainedAgent| {
+        agent
+            .policy()
+            .evaluate(&mut env.clone(), 5, &mut seeded_rng(2))
+            .unwrap()
+    };
+    assert_eq!(evaluate(a), evaluate(b));
 }
 
 fn round_trip<T>(model: &T) -> T
@@ -398,13 +425,51 @@ fn every_model_type_round_trips_through_a_file() {
     std::fs::remove_file(&path).unwrap();
     assert_eq!(loaded.readout(), trained.readout());
     assert_eq!(loaded.config(), trained.config());
-    let evaluate = |agent: &TrainedAgent| {
-        agent
-            .policy()
-            .evaluate(&mut env.clone(), 5, &mut seeded_rng(2))
-            .unwrap()
-    };
-    assert_eq!(evaluate(&loaded), evaluate(&trained));
+    assert_same_greedy_runs(&loaded, &trained, &env);
+}
+
+/// Through postcard, a format that is not self-describing (fields by position, an
+/// `Option` by its tag byte): what saving writes must be what loading reads, type for
+/// type, or the bytes after the first mismatch are misread.
+fn postcard_round_trip<T: serde::Serialize + serde::de::DeserializeOwned>(model: &T) -> T {
+    let bytes = postcard::to_stdvec(model).unwrap();
+    postcard::from_bytes(&bytes).unwrap()
+}
+
+#[test]
+fn model_files_round_trip_through_a_format_that_is_not_self_describing() {
+    let reservoir = small_reservoir();
+    let _ = reservoir.effective_spectral_radius(); // stored once computed
+    let loaded = postcard_round_trip(&reservoir);
+    assert_eq!(loaded.weights(), reservoir.weights());
+    assert_eq!(loaded.config(), reservoir.config());
+    let inputs: Vec<f64> = (0..3 * 25).map(|k| (k as f64 * 0.37).sin()).collect();
+    assert_eq!(
+        loaded.run(&inputs).unwrap(),
+        reservoir.run(&inputs).unwrap()
+    );
+
+    let readout = Readout::new(vec![1.0, -2.5, 1e-300, 3.0], vec![0.25, -1.0]).unwrap();
+    assert_eq!(postcard_round_trip(&readout), readout);
+
+    let mut esn = resq::EsnConfig {
+        reservoir: small_config(20, 1),
+        feedback_scaling: Some(0.5),
+        ..resq::EsnConfig::default()
+    }
+    .build(&mut seeded_rng(4))
+    .unwrap();
+    let u: Vec<f64> = (0..300).map(|t| (t as f64 * 0.3).sin()).collect();
+    esn.fit(&[resq::Sequence::new(&u[..299], &u[1..])]).unwrap();
+    let loaded = postcard_round_trip(&esn);
+    assert_eq!(loaded.readout(), esn.readout());
+    let run = |esn: &resq::Esn| esn.predict(&mut esn.zero_state(), &u[..50]).unwrap();
+    assert_eq!(run(&loaded), run(&esn));
+
+    let (trained, env) = trained_agent();
+    let loaded = postcard_round_trip(&trained);
+    assert_eq!(loaded.readout(), trained.readout());
+    assert_same_greedy_runs(&loaded, &trained, &env);
 }
 
 #[test]

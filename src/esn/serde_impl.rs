@@ -26,7 +26,9 @@ struct StoredEsn<'a> {
     config: &'a EsnConfig,
     reservoir: &'a Reservoir,
     readout: &'a Readout,
-    checksum: u64,
+    /// Always `Some`: the loading side's type, so that formats that are not
+    /// self-describing (postcard, bincode) read back what was written.
+    checksum: Option<u64>,
 }
 
 impl serde::Serialize for Esn {
@@ -35,7 +37,7 @@ impl serde::Serialize for Esn {
             config: &self.config,
             reservoir: &self.reservoir,
             readout: &self.readout,
-            checksum: checksum(self),
+            checksum: Some(checksum(self)),
         }
         .serialize(serializer)
     }

@@ -343,7 +343,9 @@ struct StoredAgent<'a> {
     config: &'a FittedQConfig,
     reservoir: &'a Reservoir,
     readout: &'a Readout,
-    checksum: u64,
+    /// Always `Some`: the loading side's type, so that formats that are not
+    /// self-describing (postcard, bincode) read back what was written.
+    checksum: Option<u64>,
 }
 
 #[cfg(feature = "serde")]
@@ -356,7 +358,7 @@ impl serde::Serialize for TrainedAgent {
             config: &self.config,
             reservoir: &self.reservoir,
             readout: &self.readout,
-            checksum: self.checksum(),
+            checksum: Some(self.checksum()),
         }
         .serialize(serializer)
     }

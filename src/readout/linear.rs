@@ -58,7 +58,9 @@ struct StoredReadout<'a> {
     n_features: usize,
     weights: &'a [f64],
     intercept: &'a [f64],
-    checksum: u64,
+    /// Always `Some`: the loading side's type, so that formats that are not
+    /// self-describing (postcard, bincode) read back what was written.
+    checksum: Option<u64>,
 }
 
 #[cfg(feature = "serde")]
@@ -71,7 +73,7 @@ impl serde::Serialize for Readout {
             n_features: self.n_features,
             weights: &self.weights,
             intercept: &self.intercept,
-            checksum: self.checksum(),
+            checksum: Some(self.checksum()),
         }
         .serialize(serializer)
     }

@@ -631,4 +631,21 @@ mod tests {
         assert!(readout.weights().iter().all(|w| w.is_finite()));
         assert!((readout.weights()[0] - 1.0).abs() < 1e-12);
     }
+
+    #[test]
+    fn total_weight_is_the_sum_of_the_forgetting_powers_and_zero_before_any_sample() {
+        let config = RlsConfig {
+            forgetting: 0.9,
+            ..RlsConfig::default()
+        };
+        let mut rls = Rls::new(3, 1, config).unwrap();
+        let weight = |rls: &Rls| rls.readout().unwrap().diagnostics().total_weight;
+        assert_eq!(weight(&rls).to_bits(), 0.0f64.to_bits()); // +0: −(−0).exp_m1() / (1 − λ)
+        let x = random_rows(5, 3, 4);
+        for row in x.chunks_exact(3) {
+            rls.train(row, &[row[0]]).unwrap();
+        }
+        let by_hand: f64 = (0..5).map(|k| 0.9f64.powi(k)).sum();
+        assert!((weight(&rls) - by_hand).abs() < 1e-14 * by_hand);
+    }
 }

@@ -11,7 +11,7 @@
 //! config's method and compared, and a stored effective radius is discarded (it is
 //! recomputed on first use).
 
-use super::{Activation, Reservoir, ReservoirConfig, WeightStorage, fits_f32};
+use super::{Activation, ProductPrecision, Reservoir, ReservoirConfig, WeightStorage, fits_f32};
 use crate::checksum::Fnv1a;
 use crate::error::invalid_model;
 use crate::init::Csr;
@@ -60,7 +60,9 @@ struct StoredReservoir<'a> {
     bias: &'a [f64],
     spectral_radius: f64,
     effective_spectral_radius: Option<f64>,
-    checksum: u64,
+    /// Always `Some`: the loading side's type, so that formats that are not
+    /// self-describing (postcard, bincode) read back what was written.
+    checksum: Option<u64>,
 }
 
 #[derive(Serialize)]
@@ -89,7 +91,14 @@ impl Serialize for Reservoir {
             bias: &self.bias,
             spectral_radius: self.rho,
             effective_spectral_radius: effective,
-            checksum: checksum(&self.config, w, &self.w_in, &self.bias, self.rho, effective),
+            checksum: Some(checksum(
+                &self.config,
+                w,
+                &self.w_in,
+                &self.bias,
+                self.rho,
+                effective,
+            )),
         }
         .serialize(serializer)
     }
@@ -152,14 +161,8 @@ fn validated(d: ReservoirData) -> Result<Reservoir> {
                     d.spectral_radius,
                     effective,
                 );
-                if stored != computed {
-                    return Err(invalid_model(
-                        WHAT,
-                        "checksum",
-                        format!("{computed} (the hash of the weights, radii and config)"),
-                        stored.to_string(),
-                    ));
-                }
+                let covers = "the weights, radii and config";
+                crate::checksum::verify(WHAT, Some(stored), computed, covers)?;
             }
             None => {
                 check_measured_radius(&d.config, &w, d.spectral_radius)?;
@@ -231,8 +234,9 @@ impl Reservoir {
 }
 
 /// FNV-1a (64 bit) over the bits of everything that determines the dynamics, in a fixed
-/// order: the shape, α, the activation, the target radius, W, W_in, b and both radii.
-/// O(nnz + n · inputs).
+/// order: the shape, α, the activation, the product's precision and storage (both
+/// change the rounding, which a closed loop can amplify), the target radius, W, W_in, b
+/// and both radii. O(nnz + n · inputs).
 fn checksum(
     config: &ReservoirConfig,
     w: &Csr,
@@ -247,7 +251,22 @@ fn checksum(
         Activation::TanhExact => 1,
         Activation::Identity => 2,
     };
-    hash.words([config.units as u64, config.inputs as u64, activation]);
+    let precision = match config.precision {
+        ProductPrecision::F32 => 0,
+        ProductPrecision::F64 => 1,
+    };
+    let storage = match config.storage {
+        WeightStorage::Auto => 0,
+        WeightStorage::Sparse => 1,
+        WeightStorage::Dense => 2,
+    };
+    hash.words([
+        config.units as u64,
+        config.inputs as u64,
+        activation,
+        precision,
+        storage,
+    ]);
     hash.floats(&[config.leak_rate, config.spectral_radius, rho]);
     hash.words([effective.map_or(u64::MAX, f64::to_bits)]);
     hash.words(w.row_ptr.iter().map(|&p| p as u64));
