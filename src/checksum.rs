@@ -52,6 +52,31 @@ pub(crate) fn verify(
     }
 }
 
+/// [`verify`] for a model whose readout carries a checksum of its own (an ESN, a
+/// trained agent). A file whose readout has one was written with checksums, so the
+/// model's own must be there too: deleting it alone would skip the check that binds
+/// the parts together (a reservoir from another seed would load silently).
+pub(crate) fn verify_whole(
+    what: &'static str,
+    stored: Option<u64>,
+    readout_has_checksum: bool,
+    computed: u64,
+    covers: &str,
+) -> crate::Result<()> {
+    if stored.is_none() && readout_has_checksum {
+        return Err(crate::io::rejected(
+            what,
+            crate::error::invalid_model(
+                what,
+                "checksum",
+                "a checksum, as its readout has one (a file without checksums has none)",
+                "none",
+            ),
+        ));
+    }
+    verify(what, stored, computed, covers)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -17,15 +17,17 @@
 //! Each model file also stores an FNV-1a checksum of what decides its outputs (a
 //! reservoir's W, W_in, b, radii, leak rate, activation, product precision and weight
 //! storage — the last two change only the rounding, which a closed loop can amplify; a
-//! readout's weights and intercept; an ESN's
-//! feedback scaling and its two parts' hashes; an agent's action encoding and its two
-//! parts' hashes), so a consistent edit — a weight ×10, a flipped bit that stays finite,
-//! a part moved in from another model of the same shape — is rejected with
-//! `field = "checksum"`. Settings that only steer training (washout, λ, noise, the ε
-//! schedule, …) are not covered and may be edited before a re-fit. Files written before
-//! the checksums existed load unchecked. The checksum is a `u64`: a format or tool that
-//! cannot hold one exactly (TOML, or a JSON tool that reads numbers as doubles) breaks
-//! the file; JSON through this module keeps it.
+//! readout's weights and intercept; an ESN's feedback scaling and its two parts' hashes;
+//! an agent's action encoding and its two parts' hashes), so a consistent edit — a weight
+//! ×10, a flipped bit that stays finite, a part moved in from another model of the same
+//! shape — is rejected with `field = "checksum"`. Settings that only steer training
+//! (washout, λ, noise, the ε schedule, …) are not covered and may be edited before a
+//! re-fit. Files written before the checksums existed (none in any part) load unchecked;
+//! an ESN or agent file whose readout has a checksum must have its own too, so deleting
+//! that one alone is caught. The checksum is a `u64`: a format or tool that cannot hold
+//! one exactly (TOML, or a JSON tool that reads numbers as doubles) breaks the file; JSON
+//! through this module keeps it, and so does postcard, a format that is not
+//! self-describing (a test round-trips every model type through it).
 //!
 //! ```
 //! use resq::{ReservoirConfig, Reservoir, io};

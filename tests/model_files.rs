@@ -529,6 +529,18 @@ fn edited_readouts_feedback_and_actions_are_caught_by_the_checksums() {
     let mut swapped = agent.clone();
     swapped["reservoir"] = to_value(other_agent.reservoir());
     assert_eq!(rejected_field(load::<TrainedAgent>(&swapped)), "checksum");
+    // Deleting the model's own checksum does not skip that check: its readout still
+    // has one, which a file from before the checksums would not.
+    let esn_swapped = {
+        let mut file = to_value(&esn);
+        file["reservoir"] = to_value(fitted.reservoir());
+        without_checksum(file)
+    };
+    assert_eq!(rejected_field(load::<resq::Esn>(&esn_swapped)), "checksum");
+    assert_eq!(
+        rejected_field(load::<TrainedAgent>(&without_checksum(swapped))),
+        "checksum"
+    );
     let mut actions = agent.clone();
     actions["config"]["actions"]["Scalar"][0] = json!(-0.5);
     assert_eq!(rejected_field(load::<TrainedAgent>(&actions)), "checksum");

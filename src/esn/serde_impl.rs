@@ -2,6 +2,7 @@
 
 use super::{Esn, EsnConfig, ReadoutMismatch, readout_mismatch};
 use crate::error::invalid_model;
+use crate::readout::ReadoutMirror;
 use crate::{Error, Readout, Reservoir};
 
 /// The stored form: the configuration, the reservoir and the readout (each of which
@@ -13,9 +14,11 @@ pub(super) struct EsnData {
     #[serde(with = "EsnConfig")]
     config: EsnConfig,
     reservoir: Reservoir,
-    readout: Readout,
+    /// Converted after parsing, to know whether it stored a checksum.
+    readout: ReadoutMirror,
     /// FNV-1a hash ([`checksum`]) of what the parts' own checks leave out; absent in
-    /// files written before it existed, which load without it.
+    /// files written before checksums existed (whose readout has none either), which
+    /// load without it.
     #[serde(default)]
     checksum: Option<u64>,
 }
@@ -47,10 +50,19 @@ impl TryFrom<EsnData> for Esn {
     type Error = Error;
 
     fn try_from(data: EsnData) -> Result<Self, Error> {
-        let esn = Esn::from_parts(data.config, data.reservoir, data.readout)
+        let readout_has_checksum = data.readout.has_checksum();
+        let readout = Readout::try_from(data.readout)?;
+        let esn = Esn::from_parts(data.config, data.reservoir, readout)
             .map_err(|e| crate::io::rejected("esn", e))?;
         let covers = "the outputs, feedback, reservoir and readout";
-        crate::checksum::verify("esn", data.checksum, checksum(&esn), covers)?;
+        let computed = checksum(&esn);
+        crate::checksum::verify_whole(
+            "esn",
+            data.checksum,
+            readout_has_checksum,
+            computed,
+            covers,
+        )?;
         Ok(esn)
     }
 }

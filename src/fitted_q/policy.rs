@@ -329,9 +329,10 @@ struct TrainedAgentData {
     #[serde(deserialize_with = "FittedQConfig::deserialize")]
     config: FittedQConfig,
     reservoir: Reservoir,
-    readout: Readout,
-    /// FNV-1a hash ([`TrainedAgent::checksum`]); absent in files written before it
-    /// existed, which load without it.
+    /// Converted after parsing, to know whether it stored a checksum.
+    readout: crate::readout::ReadoutMirror,
+    /// FNV-1a hash ([`TrainedAgent::checksum`]); absent in files written before
+    /// checksums existed (whose readout has none either), which load without it.
     #[serde(default)]
     checksum: Option<u64>,
 }
@@ -369,10 +370,13 @@ impl TryFrom<TrainedAgentData> for TrainedAgent {
     type Error = Error;
     fn try_from(d: TrainedAgentData) -> Result<Self> {
         const WHAT: &str = "trained agent";
-        let agent = TrainedAgent::new(d.config, d.reservoir, d.readout)
+        let readout_has_checksum = d.readout.has_checksum();
+        let readout = Readout::try_from(d.readout)?;
+        let agent = TrainedAgent::new(d.config, d.reservoir, readout)
             .map_err(|e| crate::io::rejected(WHAT, e))?;
         let covers = "the actions, reservoir and readout";
-        crate::checksum::verify(WHAT, d.checksum, agent.checksum(), covers)?;
+        let computed = agent.checksum();
+        crate::checksum::verify_whole(WHAT, d.checksum, readout_has_checksum, computed, covers)?;
         Ok(agent)
     }
 }

@@ -41,7 +41,7 @@ impl PartialEq for Readout {
 #[cfg(feature = "serde")]
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-struct ReadoutMirror {
+pub(crate) struct ReadoutMirror {
     n_features: usize,
     weights: Vec<f64>,
     intercept: Vec<f64>,
@@ -76,6 +76,14 @@ impl serde::Serialize for Readout {
             checksum: Some(self.checksum()),
         }
         .serialize(serializer)
+    }
+}
+
+#[cfg(feature = "serde")]
+impl ReadoutMirror {
+    /// Whether the file stored a checksum (every file written since checksums exist).
+    pub(crate) fn has_checksum(&self) -> bool {
+        self.checksum.is_some()
     }
 }
 

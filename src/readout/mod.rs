@@ -44,6 +44,8 @@ mod trainer;
 
 pub use batch::BatchSums;
 pub use linear::Readout;
+#[cfg(feature = "serde")]
+pub(crate) use linear::ReadoutMirror;
 pub use lms::{Lms, LmsConfig};
 pub use normal_equations::NormalEquations;
 pub use ridge::{Ridge, Solver};
